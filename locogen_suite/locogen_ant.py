@@ -1,0 +1,409 @@
+"""Locogen Ant domain: a gym-style Ant that walks along any heading or to a goal.
+
+Tasks:
+  walk_pos_x, walk_neg_x, walk_pos_y, walk_neg_y: walk along a fixed world direction.
+  walk: walk along a heading given as an argument, or drawn per episode.
+  goto: walk to a goal point on the plane and stop there.
+
+Every task shares the same proprioceptive observations, so a primitive trained on one task runs
+unchanged inside another, and adds a two-element egocentric `command`: the unit vector of the
+commanded heading (walk tasks) or the vector to the goal (goto), both in the torso's yaw frame.
+"""
+
+import collections
+import importlib.resources
+
+from dm_control import mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.suite import common
+from dm_control.utils import containers
+from dm_control.utils import rewards
+from dm_control.utils import xml_tools
+from lxml import etree
+import mujoco as mj
+import numpy as np
+
+_CONTROL_TIMESTEP = 0.05  # As in the original study; the model's timestep is 0.01 s.
+_WALK_TIME_LIMIT = 10
+_GOTO_TIME_LIMIT = 15  # The farthest default goal (8 m) takes 8 s at 1 m/s.
+
+# Walking: the move reward grows linearly with speed along the heading up to this.
+_WALK_SPEED = 3.0
+# Sideways speed at which the drift factor has fallen to 0.1.
+_DRIFT_MARGIN = 1.0
+
+# Goto: goals are drawn at a uniform angle and a distance uniform in this range (m).
+_GOAL_DISTANCE = (1.0, 8.0)
+_GOAL_RADIUS = 0.5  # Success: torso-to-goal horizontal distance at the end of the episode.
+_APPROACH_SPEED = 1.5  # Speed towards the goal at which the approach term is 1.
+_PROXIMITY_MARGIN = 10.0  # Distance beyond the radius at which the proximity term reaches 0.
+_STILL_SPEED = 0.1  # Horizontal speeds below this count as standing still.
+
+# The torso's z-axis pointing below the horizon is a fall: the Ant cannot right itself.
+_FALLEN_UPRIGHT = 0.0
+_UPRIGHT_DEVIATION = 30  # Degrees of tilt that still earn the full upright reward.
+_INIT_HEIGHT = 0.75  # High enough that no leg pose touches the floor.
+
+_NUM_JOINTS = 8
+_FREEJOINT_QPOS = 7
+_FREEJOINT_QVEL = 6
+
+_HEADINGS = {'pos_x': 0.0, 'neg_x': np.pi, 'pos_y': np.pi / 2, 'neg_y': -np.pi / 2}
+
+SUITE = containers.TaggedTasks()
+
+
+def get_model_and_assets(goal=True):
+  """Returns the model XML string and the dict of assets.
+
+  Args:
+    goal: Whether to keep the goal marker. Walk tasks drop it, so that it neither shows nor costs.
+  """
+  xml_string = importlib.resources.files('locogen_suite.models').joinpath(
+      'locogen_ant.xml').read_bytes()
+  if not goal:
+    mjcf = etree.XML(xml_string, etree.XMLParser(remove_blank_text=True))
+    goal_body = xml_tools.find_element(mjcf, 'body', 'goal')
+    goal_body.getparent().remove(goal_body)
+    xml_string = etree.tostring(mjcf, pretty_print=True)
+  return xml_string, common.ASSETS
+
+
+def _environment(task, goal, time_limit, environment_kwargs):
+  physics = Physics.from_xml_string(*get_model_and_assets(goal=goal))
+  return control.Environment(physics, task, time_limit=time_limit,
+                             control_timestep=_CONTROL_TIMESTEP,
+                             **(environment_kwargs or {}))
+
+
+@SUITE.add('benchmarking')
+def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, random=None,
+         environment_kwargs=None):
+  """Returns the Walk task: walk along `heading` (radians), drawn per episode if None."""
+  task = Walk(heading=heading, target_speed=target_speed, random=random)
+  return _environment(task, False, time_limit, environment_kwargs)
+
+
+@SUITE.add('benchmarking')
+def walk_pos_x(**kwargs):
+  """Returns the Walk task along world +x."""
+  return walk(heading=_HEADINGS['pos_x'], **kwargs)
+
+
+@SUITE.add('benchmarking')
+def walk_neg_x(**kwargs):
+  """Returns the Walk task along world -x."""
+  return walk(heading=_HEADINGS['neg_x'], **kwargs)
+
+
+@SUITE.add('benchmarking')
+def walk_pos_y(**kwargs):
+  """Returns the Walk task along world +y."""
+  return walk(heading=_HEADINGS['pos_y'], **kwargs)
+
+
+@SUITE.add('benchmarking')
+def walk_neg_y(**kwargs):
+  """Returns the Walk task along world -y."""
+  return walk(heading=_HEADINGS['neg_y'], **kwargs)
+
+
+@SUITE.add('benchmarking')
+def goto(goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=_GOAL_RADIUS,
+         time_limit=_GOTO_TIME_LIMIT, random=None, environment_kwargs=None):
+  """Returns the Goto task: reach `goal=(x, y)`, drawn per episode if None, and stop there."""
+  task = Goto(goal=goal, goal_distance=goal_distance, goal_radius=goal_radius, random=random)
+  return _environment(task, True, time_limit, environment_kwargs)
+
+
+class Physics(mujoco.Physics):
+  """Physics simulation with the quantities the Ant tasks talk about."""
+
+  def _reload_from_data(self, data):
+    super()._reload_from_data(data)
+    # Indices and views are looked up once here, not by name on every step.
+    model = self.model
+    self._torso_id = model.name2id('torso', 'body')
+    goal_id = mj.mj_name2id(model.ptr, mj.mjtObj.mjOBJ_BODY, 'goal')
+    # Walk tasks' models have no goal.
+    self._goal_mocap = model.body_mocapid[goal_id] if goal_id >= 0 else None
+    velocimeter, gyro = (model.name2id(n, 'sensor') for n in ('torso_velocimeter', 'torso_gyro'))
+    self._velocimeter = slice(model.sensor_adr[velocimeter], model.sensor_adr[velocimeter] + 3)
+    self._gyro = slice(model.sensor_adr[gyro], model.sensor_adr[gyro] + 3)
+    self._diverged = False
+
+  def step(self, nstep=1):
+    """Advances the physics; a diverged simulation is flagged for the task to end the episode."""
+    try:
+      super().step(nstep)
+    except control.PhysicsError:
+      # MuJoCo has already reset the state to something finite; the task reports termination.
+      self._diverged = True
+
+  def reset(self, keyframe_id=None):
+    super().reset(keyframe_id)
+    self._diverged = False
+
+  def diverged(self):
+    """Returns True if the simulation blew up since the last reset."""
+    return self._diverged
+
+  def torso_position(self):
+    """Returns the torso's world position (x, y, z)."""
+    return self.data.xpos[self._torso_id].copy()
+
+  def torso_height(self):
+    return self.data.xpos[self._torso_id, 2]
+
+  def torso_orientation(self):
+    """Returns the torso's rotation matrix, flattened: where world +-x/+-y lie for the Ant."""
+    return self.data.xmat[self._torso_id].copy()
+
+  def torso_upright(self):
+    """Returns the z-component of the torso's z-axis: 1 upright, -1 upside down."""
+    return self.data.xmat[self._torso_id, 8]
+
+  def torso_yaw(self):
+    """Returns the heading of the torso's x-axis in the world plane (radians)."""
+    xmat = self.data.xmat[self._torso_id]
+    return np.arctan2(xmat[3], xmat[0])
+
+  def torso_velocity(self):
+    """Returns the torso's linear velocity in the world frame."""
+    # A free joint's linear velocity is expressed in the world frame.
+    return self.data.qvel[:3].copy()
+
+  def torso_local_velocity(self):
+    """Returns the torso's linear velocity in its own frame."""
+    return self.data.sensordata[self._velocimeter].copy()
+
+  def torso_angular_velocity(self):
+    """Returns the torso's angular velocity in its own frame."""
+    return self.data.sensordata[self._gyro].copy()
+
+  def horizontal_speed(self):
+    return np.hypot(*self.data.qvel[:2])
+
+  def speed_along(self, heading):
+    """Returns the torso's horizontal velocity along `heading` and across it (left positive)."""
+    vx, vy = self.data.qvel[:2]
+    c, s = np.cos(heading), np.sin(heading)
+    return vx * c + vy * s, vy * c - vx * s
+
+  def joint_angles(self):
+    return self.data.qpos[_FREEJOINT_QPOS:].copy()
+
+  def joint_velocities(self):
+    return self.data.qvel[_FREEJOINT_QVEL:].copy()
+
+  def has_fallen(self):
+    """Returns True once the torso has tipped past horizontal."""
+    return self.torso_upright() < _FALLEN_UPRIGHT
+
+  def egocentric(self, vector):
+    """Rotates a world-plane vector into the torso's yaw frame."""
+    xmat = self.data.xmat[self._torso_id]
+    # The torso's x-axis projected on the plane, normalised: the yaw frame's first axis.
+    cx, sx = xmat[0], xmat[3]
+    norm = np.hypot(cx, sx) or 1.0
+    cx, sx = cx / norm, sx / norm
+    return np.array([cx * vector[0] + sx * vector[1], cx * vector[1] - sx * vector[0]])
+
+  def goal_position(self):
+    """Returns the goal's (x, y): read from the mocap body, so moving it retargets the task."""
+    if self._goal_mocap is None:
+      raise ValueError('This model has no goal; use a goto task.')
+    return self.data.mocap_pos[self._goal_mocap, :2].copy()
+
+  def set_goal_position(self, xy):
+    self.data.mocap_pos[self._goal_mocap, :2] = xy
+
+  def goal_vector(self):
+    """Returns the horizontal vector from the torso to the goal, in the world frame."""
+    return self.goal_position() - self.data.xpos[self._torso_id, :2]
+
+  def goal_distance(self):
+    return np.hypot(*self.goal_vector())
+
+
+def _upright_reward(physics):
+  """1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down."""
+  deviation = np.cos(np.deg2rad(_UPRIGHT_DEVIATION))
+  return rewards.tolerance(physics.torso_upright(), bounds=(deviation, float('inf')),
+                           sigmoid='linear', margin=1 + deviation, value_at_margin=0)
+
+
+def _check_finite(name, value):
+  if not np.all(np.isfinite(value)):
+    raise ValueError(f'{name} must be finite, got {value!r}.')
+
+
+class _AntTask(base.Task):
+  """What every Ant task shares: start pose, proprioception, action checks and termination."""
+
+  def initialize_episode(self, physics):
+    """Starts upright above the origin at a random yaw, with every joint at a random angle."""
+    yaw = self.random.uniform(-np.pi, np.pi)
+    qpos = physics.data.qpos
+    qpos[:3] = 0.0, 0.0, _INIT_HEIGHT
+    qpos[3:7] = np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
+    lower, upper = physics.model.jnt_range[1:].T
+    qpos[_FREEJOINT_QPOS:] = self.random.uniform(lower, upper)
+    physics.data.qvel[:] = 0.1 * self.random.randn(physics.model.nv)
+    super().initialize_episode(physics)
+
+  def before_step(self, action, physics):
+    """Checks the action, then sets it; MuJoCo clips it to the actuators' +-1 range."""
+    action = np.asarray(action, dtype=np.float64)
+    if action.shape != (physics.model.nu,):
+      raise ValueError(f'Action must have shape ({physics.model.nu},), got {action.shape}.')
+    if not np.isfinite(action).all():
+      raise ValueError(f'Action contains NaN or inf: {action!r}.')
+    physics.data.ctrl[:] = action
+
+  def get_termination(self, physics):
+    """Ends the episode (discount 0) when the Ant falls over or the simulation diverges."""
+    if physics.diverged() or physics.has_fallen():
+      return 0.0
+    return None
+
+  def get_observation(self, physics):
+    """Returns the proprioceptive observations shared by all tasks, plus this task's command."""
+    obs = collections.OrderedDict()
+    obs['joint_angles'] = physics.joint_angles()
+    obs['joint_velocities'] = physics.joint_velocities()
+    obs['torso_height'] = np.array([physics.torso_height()])
+    obs['torso_orientation'] = physics.torso_orientation()
+    obs['torso_velocity'] = physics.torso_local_velocity()
+    obs['torso_angular_velocity'] = physics.torso_angular_velocity()
+    obs['command'] = self.command(physics)
+    return obs
+
+  def command(self, physics):
+    raise NotImplementedError
+
+
+class Walk(_AntTask):
+  """Walk along a heading in the world plane.
+
+  reward = upright * (1 + 4 * move * straight) / 5, where
+    upright:  1 while tilted less than 30 degrees, linearly down to 0 upside down;
+    move:     speed along the heading, linear from 0 at 0 m/s to 1 at `target_speed` and above;
+    straight: 1 with no sideways velocity, gaussian down to 0.1 at 1 m/s of drift.
+  Standing upright without moving earns 0.2; walking straight at the target speed earns 1.
+  """
+
+  def __init__(self, heading=None, target_speed=_WALK_SPEED, random=None):
+    """Initializes a Walk task.
+
+    Args:
+      heading: World heading in radians (0 is +x, pi/2 is +y); None draws one per episode.
+      target_speed: Speed in m/s above which the move term is 1.
+      random: Optional seed or `numpy.random.RandomState`.
+    """
+    if heading is not None:
+      _check_finite('heading', heading)
+    _check_finite('target_speed', target_speed)
+    if target_speed <= 0:
+      raise ValueError(f'target_speed must be positive, got {target_speed!r}.')
+    self._fixed_heading = heading
+    self._target_speed = float(target_speed)
+    self._set_heading(0.0 if heading is None else heading)
+    super().__init__(random=random)
+
+  def _set_heading(self, heading):
+    self.heading = float(heading)
+    self._direction = np.array([np.cos(self.heading), np.sin(self.heading)])
+
+  def initialize_episode(self, physics):
+    if self._fixed_heading is None:
+      self._set_heading(self.random.uniform(-np.pi, np.pi))
+    super().initialize_episode(physics)
+
+  def command(self, physics):
+    """The unit vector of the heading, in the torso's yaw frame."""
+    return physics.egocentric(self._direction)
+
+  def get_reward(self, physics):
+    forward, sideways = physics.speed_along(self.heading)
+    move = rewards.tolerance(forward, bounds=(self._target_speed, float('inf')),
+                             margin=self._target_speed, sigmoid='linear', value_at_margin=0)
+    straight = rewards.tolerance(sideways, margin=_DRIFT_MARGIN, value_at_margin=0.1,
+                                 sigmoid='gaussian')
+    return _upright_reward(physics) * (1 + 4 * move * straight) / 5
+
+
+class Goto(_AntTask):
+  """Walk to a goal point and stop there.
+
+  reward = upright * (proximity + arrived * still + (1 - arrived) * approach) / 2, where
+    proximity: 1 within `goal_radius` of the goal, linearly down to 0 at 10 m beyond it;
+    approach:  velocity towards the goal, linear from 0 at 0 m/s to 1 at 1.5 m/s and above;
+    still:     1 below 0.1 m/s of horizontal speed, gaussian down to 0.1 at 1.1 m/s;
+    arrived:   1 within `goal_radius`, gaussian down to 0.1 at twice the radius. It hands the
+               reward over from approaching to standing still.
+  Only standing still at the goal earns 1. The goal is read from the mocap body `goal` at every
+  step, so moving it (in code or by dragging it in the viewer) retargets the task.
+  """
+
+  def __init__(self, goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=_GOAL_RADIUS,
+               random=None):
+    """Initializes a Goto task.
+
+    Args:
+      goal: Fixed goal `(x, y)` in metres; None draws one per episode.
+      goal_distance: `(min, max)` distance from the start at which goals are drawn.
+      goal_radius: Success radius in metres.
+      random: Optional seed or `numpy.random.RandomState`.
+    """
+    if goal is not None:
+      goal = np.asarray(goal, dtype=np.float64)
+      if goal.shape != (2,):
+        raise ValueError(f'goal must be (x, y), got shape {goal.shape}.')
+      _check_finite('goal', goal)
+    low, high = goal_distance
+    _check_finite('goal_distance', goal_distance)
+    if not 0 <= low <= high:
+      raise ValueError(f'goal_distance must satisfy 0 <= min <= max, got {goal_distance!r}.')
+    _check_finite('goal_radius', goal_radius)
+    if goal_radius <= 0:
+      raise ValueError(f'goal_radius must be positive, got {goal_radius!r}.')
+    self._fixed_goal = goal
+    self._goal_distance = (float(low), float(high))
+    self._goal_radius = float(goal_radius)
+    super().__init__(random=random)
+
+  def initialize_episode(self, physics):
+    if self._fixed_goal is None:
+      angle = self.random.uniform(-np.pi, np.pi)
+      distance = self.random.uniform(*self._goal_distance)
+      goal = distance * np.array([np.cos(angle), np.sin(angle)])
+    else:
+      goal = self._fixed_goal
+    physics.set_goal_position(goal)
+    super().initialize_episode(physics)
+
+  def command(self, physics):
+    """The vector from the torso to the goal, in the torso's yaw frame."""
+    return physics.egocentric(physics.goal_vector())
+
+  def success(self, physics):
+    """Whether the torso is within the goal radius (success when true at the episode's end)."""
+    return physics.goal_distance() <= self._goal_radius
+
+  def get_reward(self, physics):
+    vector = physics.goal_vector()
+    distance = np.hypot(*vector)
+    towards = physics.data.qvel[:2] @ vector / max(distance, 1e-6)
+    radius = self._goal_radius
+    proximity = rewards.tolerance(distance, bounds=(0, radius), margin=_PROXIMITY_MARGIN,
+                                  sigmoid='linear', value_at_margin=0)
+    approach = rewards.tolerance(towards, bounds=(_APPROACH_SPEED, float('inf')),
+                                 margin=_APPROACH_SPEED, sigmoid='linear', value_at_margin=0)
+    still = rewards.tolerance(physics.horizontal_speed(), bounds=(0, _STILL_SPEED), margin=1.0,
+                              value_at_margin=0.1, sigmoid='gaussian')
+    arrived = rewards.tolerance(distance, bounds=(0, radius), margin=radius, value_at_margin=0.1,
+                                sigmoid='gaussian')
+    shaped = proximity + arrived * still + (1 - arrived) * approach
+    return _upright_reward(physics) * shaped / 2

@@ -1,0 +1,41 @@
+"""Installs locogen: the locogen_suite dm_control domains, their models and the agents package."""
+
+import setuptools
+
+setuptools.setup(
+    name='locogen',
+    version='0.1.0',
+    description='Generalizing locomotion controllers on dm_control: an Ant domain and agents.',
+    long_description=open('README.md', encoding='utf-8').read(),
+    long_description_content_type='text/markdown',
+    python_requires='>=3.9',
+    # The MJCF models live in the top-level xml/ folder (data only, no __init__.py: a package
+    # named `xml` would shadow the standard library). locogen_suite/models is a symlink to it, so
+    # both editable and regular installs reach them as the resource package locogen_suite.models.
+    # (A package_dir mapping alone is not seen by setuptools' editable finder for a subpackage.)
+    packages=['locogen_suite', 'locogen_suite.models', 'agents'],
+    package_data={'locogen_suite.models': ['*.xml'], 'agents': ['pretrained/*.pt',
+                                                                'pretrained/*.json',
+                                                                'pretrained/*.md']},
+    install_requires=[
+        'dm-control>=1.0.14',
+        'mujoco>=3.0',
+        'numpy>=1.23',
+        'absl-py>=1.0',
+        'lxml',
+    ],
+    extras_require={
+        # torch is the agents' dependency only; ask for a range so an installed CPU wheel is used.
+        'agents': ['torch>=2.1'],
+        'gym': ['gymnasium>=1.0', 'shimmy[dm-control]>=1.3'],
+        'video': ['imageio>=2.20', 'imageio-ffmpeg'],
+        'plots': ['matplotlib>=3.5'],
+        'sb3': ['stable-baselines3>=2.3'],
+        'test': ['pytest>=7'],
+    },
+    entry_points={
+        # Gymnasium imports this at `import gymnasium`, so gym.make('locogen/AntGoto-v0') needs no
+        # import of ours.
+        'gymnasium.envs': ['locogen = locogen_suite.gym_envs:register_envs'],
+    },
+)

@@ -1,0 +1,33 @@
+"""dm_control's own suite tests, run unchanged over the locogen domains.
+
+`suite_test.SuiteTest` is parameterised at import time over `dm_control.suite.ALL_TASKS` (and
+REWARD_VIZ). We import it while those tuples hold only locogen's tasks, so that this file tests our
+domains and does not spend minutes re-testing every stock domain. The test bodies are dm_control's.
+"""
+
+from unittest import mock
+
+from absl.testing import absltest
+from dm_control import suite
+
+import locogen_suite
+
+_OURS = locogen_suite.ALL_TASKS
+with mock.patch.object(suite, 'ALL_TASKS', _OURS), \
+     mock.patch.object(suite, 'REWARD_VIZ', tuple(t for t in suite.REWARD_VIZ if t in _OURS)):
+  from dm_control.suite import suite_test  # pylint: disable=g-import-not-at-top
+
+
+class LocogenSuiteTest(suite_test.SuiteTest):
+  """dm_control's SuiteTest over locogen's tasks."""
+
+
+def test_every_task_is_registered_and_benchmarked():
+  # Strictest checks in SuiteTest (reward range, +-1 control range) apply to benchmarking tasks.
+  assert set(_OURS) <= set(suite.ALL_TASKS)
+  assert set(_OURS) <= set(suite.BENCHMARKING)
+  assert len(suite.ALL_TASKS) == sum(len(t) for t in suite.TASKS_BY_DOMAIN.values())
+
+
+if __name__ == '__main__':
+  absltest.main()
