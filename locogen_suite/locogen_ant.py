@@ -12,17 +12,19 @@ commanded heading (walk tasks) or the vector to the goal (goto), both in the tor
 
 import collections
 import importlib.resources
+import math
 
 from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.suite import common
 from dm_control.utils import containers
-from dm_control.utils import rewards
 from dm_control.utils import xml_tools
 from lxml import etree
 import mujoco as mj
 import numpy as np
+
+from locogen_suite import rewards
 
 _CONTROL_TIMESTEP = 0.05  # As in the original study; the model's timestep is 0.01 s.
 _WALK_TIME_LIMIT = 10
@@ -43,6 +45,7 @@ _STILL_SPEED = 0.1  # Horizontal speeds below this count as standing still.
 # The torso's z-axis pointing below the horizon is a fall: the Ant cannot right itself.
 _FALLEN_UPRIGHT = 0.0
 _UPRIGHT_DEVIATION = 30  # Degrees of tilt that still earn the full upright reward.
+_UPRIGHT_COS = math.cos(math.radians(_UPRIGHT_DEVIATION))
 _INIT_HEIGHT = 0.75  # High enough that no leg pose touches the floor.
 
 _NUM_JOINTS = 8
@@ -122,24 +125,40 @@ class Physics(mujoco.Physics):
 
   def _reload_from_data(self, data):
     super()._reload_from_data(data)
-    # Indices and views are looked up once here, not by name on every step.
-    model = self.model
-    self._torso_id = model.name2id('torso', 'body')
-    goal_id = mj.mj_name2id(model.ptr, mj.mjtObj.mjOBJ_BODY, 'goal')
+    # Views into mjData are made once here (they stay valid for the life of `data`), so the hot
+    # path does no lookups by name and no wrapper attribute access.
+    model, raw = self.model, self.data.ptr
+    torso = model.name2id('torso', 'body')
+    self._qpos, self._qvel, self._ctrl = raw.qpos, raw.qvel, raw.ctrl
+    self._torso_xpos, self._torso_xmat = raw.xpos[torso], raw.xmat[torso]
+    sensor = {name: model.sensor_adr[model.name2id(name, 'sensor')]
+              for name in ('torso_velocimeter', 'torso_gyro')}
+    self._local_velocity = raw.sensordata[sensor['torso_velocimeter']:][:3]
+    self._angular_velocity = raw.sensordata[sensor['torso_gyro']:][:3]
+    goal = mj.mj_name2id(model.ptr, mj.mjtObj.mjOBJ_BODY, 'goal')
     # Walk tasks' models have no goal.
-    self._goal_mocap = model.body_mocapid[goal_id] if goal_id >= 0 else None
-    velocimeter, gyro = (model.name2id(n, 'sensor') for n in ('torso_velocimeter', 'torso_gyro'))
-    self._velocimeter = slice(model.sensor_adr[velocimeter], model.sensor_adr[velocimeter] + 3)
-    self._gyro = slice(model.sensor_adr[gyro], model.sensor_adr[gyro] + 3)
+    self._goal_xy = raw.mocap_pos[model.body_mocapid[goal], :2] if goal >= 0 else None
+    # MuJoCo counts (and recovers from) non-finite positions, velocities and accelerations.
+    self._divergence_warnings = [raw.warning[w] for w in (
+        mj.mjtWarning.mjWARN_BADQPOS, mj.mjtWarning.mjWARN_BADQVEL, mj.mjtWarning.mjWARN_BADQACC)]
     self._diverged = False
 
   def step(self, nstep=1):
     """Advances the physics; a diverged simulation is flagged for the task to end the episode."""
-    try:
-      super().step(nstep)
-    except control.PhysicsError:
-      # MuJoCo has already reset the state to something finite; the task reports termination.
+    warnings_before = self._divergence_count()
+    # mj_step2 + mj_step + mj_step1 keeps mjData in sync with qpos/qvel at the end of the step, as
+    # dm_control's legacy step does, without its per-step copy of every warning counter.
+    mj.mj_step2(self.model.ptr, self.data.ptr)
+    if nstep > 1:
+      mj.mj_step(self.model.ptr, self.data.ptr, nstep - 1)
+    mj.mj_step1(self.model.ptr, self.data.ptr)
+    if self._divergence_count() != warnings_before:
+      # MuJoCo has already reset the diverged state to a finite one; the task ends the episode
+      # and the next reset() starts afresh.
       self._diverged = True
+
+  def _divergence_count(self):
+    return sum(warning.number for warning in self._divergence_warnings)
 
   def reset(self, keyframe_id=None):
     super().reset(keyframe_id)
@@ -151,87 +170,87 @@ class Physics(mujoco.Physics):
 
   def torso_position(self):
     """Returns the torso's world position (x, y, z)."""
-    return self.data.xpos[self._torso_id].copy()
+    return self._torso_xpos.copy()
 
   def torso_height(self):
-    return self.data.xpos[self._torso_id, 2]
+    return self._torso_xpos[2]
 
   def torso_orientation(self):
     """Returns the torso's rotation matrix, flattened: where world +-x/+-y lie for the Ant."""
-    return self.data.xmat[self._torso_id].copy()
+    return self._torso_xmat.copy()
 
   def torso_upright(self):
     """Returns the z-component of the torso's z-axis: 1 upright, -1 upside down."""
-    return self.data.xmat[self._torso_id, 8]
+    return self._torso_xmat[8]
 
   def torso_yaw(self):
     """Returns the heading of the torso's x-axis in the world plane (radians)."""
-    xmat = self.data.xmat[self._torso_id]
-    return np.arctan2(xmat[3], xmat[0])
+    return math.atan2(self._torso_xmat[3], self._torso_xmat[0])
 
   def torso_velocity(self):
     """Returns the torso's linear velocity in the world frame."""
     # A free joint's linear velocity is expressed in the world frame.
-    return self.data.qvel[:3].copy()
+    return self._qvel[:3].copy()
 
   def torso_local_velocity(self):
     """Returns the torso's linear velocity in its own frame."""
-    return self.data.sensordata[self._velocimeter].copy()
+    return self._local_velocity.copy()
 
   def torso_angular_velocity(self):
     """Returns the torso's angular velocity in its own frame."""
-    return self.data.sensordata[self._gyro].copy()
+    return self._angular_velocity.copy()
 
   def horizontal_speed(self):
-    return np.hypot(*self.data.qvel[:2])
+    return math.hypot(self._qvel[0], self._qvel[1])
 
   def speed_along(self, heading):
     """Returns the torso's horizontal velocity along `heading` and across it (left positive)."""
-    vx, vy = self.data.qvel[:2]
-    c, s = np.cos(heading), np.sin(heading)
+    vx, vy = self._qvel[0], self._qvel[1]
+    c, s = math.cos(heading), math.sin(heading)
     return vx * c + vy * s, vy * c - vx * s
 
   def joint_angles(self):
-    return self.data.qpos[_FREEJOINT_QPOS:].copy()
+    return self._qpos[_FREEJOINT_QPOS:].copy()
 
   def joint_velocities(self):
-    return self.data.qvel[_FREEJOINT_QVEL:].copy()
+    return self._qvel[_FREEJOINT_QVEL:].copy()
 
   def has_fallen(self):
     """Returns True once the torso has tipped past horizontal."""
-    return self.torso_upright() < _FALLEN_UPRIGHT
+    return self._torso_xmat[8] < _FALLEN_UPRIGHT
 
   def egocentric(self, vector):
     """Rotates a world-plane vector into the torso's yaw frame."""
-    xmat = self.data.xmat[self._torso_id]
-    # The torso's x-axis projected on the plane, normalised: the yaw frame's first axis.
-    cx, sx = xmat[0], xmat[3]
-    norm = np.hypot(cx, sx) or 1.0
+    # The torso's x-axis projected on the plane, normalised, is the yaw frame's first axis.
+    cx, sx = self._torso_xmat[0], self._torso_xmat[3]
+    norm = math.hypot(cx, sx) or 1.0
     cx, sx = cx / norm, sx / norm
-    return np.array([cx * vector[0] + sx * vector[1], cx * vector[1] - sx * vector[0]])
+    x, y = vector
+    return np.array([cx * x + sx * y, cx * y - sx * x])
 
   def goal_position(self):
     """Returns the goal's (x, y): read from the mocap body, so moving it retargets the task."""
-    if self._goal_mocap is None:
+    if self._goal_xy is None:
       raise ValueError('This model has no goal; use a goto task.')
-    return self.data.mocap_pos[self._goal_mocap, :2].copy()
+    return self._goal_xy.copy()
 
   def set_goal_position(self, xy):
-    self.data.mocap_pos[self._goal_mocap, :2] = xy
+    """Moves the goal marker (the mocap body) to `xy`."""
+    self.goal_position()  # Raises if there is no goal.
+    self._goal_xy[:] = xy
 
   def goal_vector(self):
     """Returns the horizontal vector from the torso to the goal, in the world frame."""
-    return self.goal_position() - self.data.xpos[self._torso_id, :2]
+    return self.goal_position() - self._torso_xpos[:2]
 
   def goal_distance(self):
-    return np.hypot(*self.goal_vector())
+    return math.hypot(*self.goal_vector())
 
 
 def _upright_reward(physics):
   """1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down."""
-  deviation = np.cos(np.deg2rad(_UPRIGHT_DEVIATION))
-  return rewards.tolerance(physics.torso_upright(), bounds=(deviation, float('inf')),
-                           sigmoid='linear', margin=1 + deviation, value_at_margin=0)
+  return rewards.tolerance(physics.torso_upright(), bounds=(_UPRIGHT_COS, float('inf')),
+                           sigmoid='linear', margin=1 + _UPRIGHT_COS, value_at_margin=0)
 
 
 def _check_finite(name, value):
@@ -256,11 +275,11 @@ class _AntTask(base.Task):
   def before_step(self, action, physics):
     """Checks the action, then sets it; MuJoCo clips it to the actuators' +-1 range."""
     action = np.asarray(action, dtype=np.float64)
-    if action.shape != (physics.model.nu,):
-      raise ValueError(f'Action must have shape ({physics.model.nu},), got {action.shape}.')
+    if action.shape != (_NUM_JOINTS,):
+      raise ValueError(f'Action must have shape ({_NUM_JOINTS},), got {action.shape}.')
     if not np.isfinite(action).all():
       raise ValueError(f'Action contains NaN or inf: {action!r}.')
-    physics.data.ctrl[:] = action
+    physics.set_control(action)
 
   def get_termination(self, physics):
     """Ends the episode (discount 0) when the Ant falls over or the simulation diverges."""
@@ -394,8 +413,9 @@ class Goto(_AntTask):
 
   def get_reward(self, physics):
     vector = physics.goal_vector()
-    distance = np.hypot(*vector)
-    towards = physics.data.qvel[:2] @ vector / max(distance, 1e-6)
+    distance = math.hypot(*vector)
+    vx, vy = physics.torso_velocity()[:2]
+    towards = (vx * vector[0] + vy * vector[1]) / max(distance, 1e-6)
     radius = self._goal_radius
     proximity = rewards.tolerance(distance, bounds=(0, radius), margin=_PROXIMITY_MARGIN,
                                   sigmoid='linear', value_at_margin=0)
