@@ -302,6 +302,10 @@ class _AntTask(base.Task):
   def command(self, physics):
     raise NotImplementedError
 
+  def command_velocity(self, physics):
+    """Returns the torso's horizontal speed along the command and across it (m/s)."""
+    raise NotImplementedError
+
 
 class Walk(_AntTask):
   """Walk along a heading in the world plane.
@@ -343,6 +347,9 @@ class Walk(_AntTask):
   def command(self, physics):
     """The unit vector of the heading, in the torso's yaw frame."""
     return physics.egocentric(self._direction)
+
+  def command_velocity(self, physics):
+    return physics.speed_along(self.heading)
 
   def get_reward(self, physics):
     forward, sideways = physics.speed_along(self.heading)
@@ -406,6 +413,11 @@ class Goto(_AntTask):
   def command(self, physics):
     """The vector from the torso to the goal, in the torso's yaw frame."""
     return physics.egocentric(physics.goal_vector())
+
+  def command_velocity(self, physics):
+    """Speed towards the goal, and across that direction."""
+    x, y = physics.goal_vector()
+    return physics.speed_along(math.atan2(y, x))
 
   def success(self, physics):
     """Whether the torso is within the goal radius (success when true at the episode's end)."""

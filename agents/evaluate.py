@@ -1,0 +1,126 @@
+r"""Evaluates a deterministic policy on a locogen task, and optionally records a video.
+
+  python agents/evaluate.py --policy=agents/pretrained/walk_pos_x.pt --task=walk_pos_x \
+      [--task_kwargs='{"heading": 0.5}'] [--episodes=20] [--seed=0] [--json=OUT] [--video=OUT.mp4]
+
+Metrics, averaged over episodes: return; speed along the commanded direction (m/s; for goto,
+towards the goal); sideways drift (mean |speed across the command|, m/s); fall rate (episodes
+ended by a fall). For goto also: success rate (final torso-to-goal distance <= the goal radius),
+mean final distance, and mean time to first reach the goal (over the episodes that reached it).
+"""
+
+import json
+import os
+import sys
+
+if __package__ in (None, ''):  # Run as a script: make the repository's packages importable.
+  sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+os.environ.setdefault('MUJOCO_GL', 'egl')
+
+from absl import app  # pylint: disable=g-import-not-at-top
+from absl import flags
+import numpy as np
+
+import locogen_suite
+from agents import checkpointing
+from agents import policies
+from agents import video as video_lib
+
+
+def run_episode(policy, env, recorder=None):
+  """Runs one episode; returns its per-step trace and summary."""
+  timestep = env.reset()
+  physics, task = env.physics, env.task
+  total, speeds, drifts, positions, distances = 0.0, [], [], [physics.torso_position()[:2]], []
+  has_goal = hasattr(task, 'success')
+  if recorder is not None:
+    recorder.add(physics)
+  while not timestep.last():
+    timestep = env.step(policy(timestep))
+    total += timestep.reward
+    along, across = task.command_velocity(physics)
+    speeds.append(along)
+    drifts.append(abs(across))
+    positions.append(physics.torso_position()[:2])
+    if has_goal:
+      distances.append(physics.goal_distance())
+    if recorder is not None:
+      recorder.add(physics)
+  result = {'return': total, 'speed': float(np.mean(speeds)), 'drift': float(np.mean(drifts)),
+            'fell': bool(timestep.discount == 0 and not physics.diverged()),
+            'diverged': bool(physics.diverged()), 'steps': len(speeds),
+            'path': np.array(positions)}
+  if has_goal:
+    radius = task._goal_radius  # pylint: disable=protected-access
+    reached = np.flatnonzero(np.array(distances) <= radius)
+    result.update(final_distance=distances[-1], success=bool(task.success(physics)),
+                  time_to_reach=(float((reached[0] + 1) * env.control_timestep())
+                                 if reached.size else None))
+  return result
+
+
+def summarize(results):
+  """Averages per-episode results into the metrics this module's docstring lists."""
+  metrics = {'episodes': len(results),
+             'mean_return': float(np.mean([r['return'] for r in results])),
+             'mean_speed': float(np.mean([r['speed'] for r in results])),
+             'mean_drift': float(np.mean([r['drift'] for r in results])),
+             'fall_rate': float(np.mean([r['fell'] for r in results])),
+             'divergence_rate': float(np.mean([r['diverged'] for r in results]))}
+  if 'success' in results[0]:
+    times = [r['time_to_reach'] for r in results if r['time_to_reach'] is not None]
+    metrics.update(success_rate=float(np.mean([r['success'] for r in results])),
+                   mean_final_distance=float(np.mean([r['final_distance'] for r in results])),
+                   reach_rate=len(times) / len(results),
+                   mean_time_to_reach=float(np.mean(times)) if times else None)
+  return metrics
+
+
+def evaluate(policy, task, task_kwargs=None, episodes=20, seed=0, domain='locogen_ant',
+             video=None):
+  """Returns (metrics, per-episode results) of `policy` over `episodes` seeded episodes."""
+  env = locogen_suite.load(domain, task, task_kwargs=dict(task_kwargs or {}, random=seed))
+  recorder = video_lib.Recorder(camera='top' if task == 'goto' else 0) if video else None
+  try:
+    results = [run_episode(policy, env, recorder) for _ in range(episodes)]
+  finally:
+    env.close()
+  if recorder is not None:
+    recorder.save(video, fps=1 / env.control_timestep())
+  return summarize(results), results
+
+
+FLAGS = flags.FLAGS
+
+
+def main(argv):
+  del argv
+  try:
+    policy = policies.load_policy(FLAGS.policy)
+  except checkpointing.CheckpointError as e:
+    sys.exit(f'error: {e}')
+  task = FLAGS.task or policy.metadata.get('task')
+  if task is None:
+    sys.exit('error: the policy file names no task; pass --task.')
+  try:
+    task_kwargs = json.loads(FLAGS.task_kwargs) if FLAGS.task_kwargs else {}
+    if not isinstance(task_kwargs, dict):
+      raise ValueError('--task_kwargs must be a JSON object, such as {"heading": 0.5}.')
+    metrics, _ = evaluate(policy, task, task_kwargs, FLAGS.episodes, FLAGS.seed, video=FLAGS.video)
+  except (ValueError, TypeError) as e:
+    sys.exit(f'error: {e}')
+  metrics.update(task=task, task_kwargs=task_kwargs, seed=FLAGS.seed, policy=FLAGS.policy)
+  print(json.dumps(metrics, indent=2))
+  if FLAGS.json:
+    video_lib.write_text_atomic(FLAGS.json, json.dumps(metrics, indent=2) + '\n')
+
+
+if __name__ == '__main__':
+  flags.DEFINE_string('policy', None, 'Path of a policy file (policy.pt).', required=True)
+  flags.DEFINE_string('task', None, 'Task; defaults to the one the policy was trained on.')
+  flags.DEFINE_string('task_kwargs', None, 'JSON object of task arguments.')
+  flags.DEFINE_integer('episodes', 20, 'Episodes to run.', lower_bound=1)
+  flags.DEFINE_integer('seed', 0, 'Seed of the evaluation episodes.')
+  flags.DEFINE_string('json', None, 'Write the metrics to this JSON file.')
+  flags.DEFINE_string('video', None, 'Write a video (.mp4 or .gif) of all episodes here.')
+  app.run(main)

@@ -1,0 +1,137 @@
+"""Small MLP policies and value functions, with the observation normaliser they carry.
+
+The normaliser's running statistics are buffers of the policy module, so a saved policy holds
+everything it needs to act. Noise injection follows Mordatch et al. 2015: Gaussian noise on the
+(normalised) observations and on every hidden layer's output, during training only.
+"""
+
+import dataclasses
+
+import numpy as np
+import torch
+from torch import nn
+
+ACTIVATIONS = {'tanh': nn.Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}
+
+
+@dataclasses.dataclass
+class NetworkConfig:
+  """What defines a policy network; saved with every policy so it can be rebuilt."""
+  obs_keys: tuple
+  obs_dim: int
+  action_dim: int
+  hidden: tuple = (256, 256)
+  activation: str = 'tanh'
+  noise_obs: float = 0.0  # sigma_eps: std of observation noise, in normalised units.
+  noise_hidden: float = 0.0  # sigma_gamma: std of noise on each hidden layer's output.
+  init_log_std: float = -0.5
+
+  def to_dict(self):
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
+
+  @classmethod
+  def from_dict(cls, values):
+    values = dict(values)
+    values['obs_keys'] = tuple(values['obs_keys'])
+    values['hidden'] = tuple(values['hidden'])
+    return cls(**values)
+
+
+def flatten_observation(observation, keys):
+  """Concatenates the `keys` of a (possibly batched) observation dict into one float32 array."""
+  parts = [np.asarray(observation[k], dtype=np.float32) for k in keys]
+  if parts[0].ndim <= 1:
+    return np.concatenate([p.reshape(-1) for p in parts])
+  return np.concatenate([p.reshape(p.shape[0], -1) for p in parts], axis=-1)
+
+
+def observation_size(observation_spec, keys):
+  return int(sum(np.prod(observation_spec[k].shape, dtype=int) for k in keys))
+
+
+class Normalizer(nn.Module):
+  """Running mean and variance of observations (Chan et al.'s parallel update)."""
+
+  def __init__(self, size, clip=10.0):
+    super().__init__()
+    self.register_buffer('mean', torch.zeros(size, dtype=torch.float64))
+    self.register_buffer('var', torch.ones(size, dtype=torch.float64))
+    self.register_buffer('count', torch.tensor(1e-4, dtype=torch.float64))
+    self.clip = clip
+
+  @torch.no_grad()
+  def update(self, batch):
+    batch = torch.as_tensor(batch, dtype=torch.float64).reshape(-1, self.mean.shape[0])
+    n = batch.shape[0]
+    batch_mean, batch_var = batch.mean(0), batch.var(0, unbiased=False)
+    delta, total = batch_mean - self.mean, self.count + n
+    self.mean += delta * n / total
+    self.var.copy_((self.var * self.count + batch_var * n + delta ** 2 * self.count * n / total)
+                   / total)
+    self.count.copy_(total)
+
+  def forward(self, obs):
+    scaled = (obs - self.mean.float()) / torch.sqrt(self.var.float() + 1e-8)
+    return torch.clamp(scaled, -self.clip, self.clip)
+
+
+class NoisyMLP(nn.Module):
+  """An MLP whose hidden outputs get Gaussian noise while `self.training` is True."""
+
+  def __init__(self, in_size, hidden, out_size, activation, noise_hidden=0.0, out_gain=1.0):
+    super().__init__()
+    sizes = (in_size,) + tuple(hidden)
+    self.hidden = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+    self.out = nn.Linear(sizes[-1], out_size)
+    self.activation = ACTIVATIONS[activation]()
+    self.noise_hidden = noise_hidden
+    for layer in self.hidden:  # Orthogonal initialisation, as is standard for PPO.
+      nn.init.orthogonal_(layer.weight, np.sqrt(2))
+      nn.init.zeros_(layer.bias)
+    nn.init.orthogonal_(self.out.weight, out_gain)
+    nn.init.zeros_(self.out.bias)
+
+  def forward(self, x):
+    for layer in self.hidden:
+      x = self.activation(layer(x))
+      if self.training and self.noise_hidden > 0:
+        x = x + self.noise_hidden * torch.randn_like(x)
+    return self.out(x)
+
+
+class GaussianPolicy(nn.Module):
+  """A Gaussian policy with a state-independent log-std; its mean is the deterministic action."""
+
+  def __init__(self, config: NetworkConfig):
+    super().__init__()
+    self.config = config
+    self.normalizer = Normalizer(config.obs_dim)
+    self.mean = NoisyMLP(config.obs_dim, config.hidden, config.action_dim, config.activation,
+                         config.noise_hidden, out_gain=0.01)
+    self.log_std = nn.Parameter(torch.full((config.action_dim,), float(config.init_log_std)))
+
+  def features(self, obs):
+    x = self.normalizer(obs)
+    if self.training and self.config.noise_obs > 0:
+      x = x + self.config.noise_obs * torch.randn_like(x)
+    return x
+
+  def distribution(self, obs):
+    mean = self.mean(self.features(obs))
+    return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+
+  def forward(self, obs):
+    """Returns the deterministic action (the mean)."""
+    return self.mean(self.features(obs))
+
+
+class ValueNetwork(nn.Module):
+  """A state-value function; it reads the policy's normaliser so both see the same inputs."""
+
+  def __init__(self, config: NetworkConfig, normalizer: Normalizer):
+    super().__init__()
+    self.net = NoisyMLP(config.obs_dim, config.hidden, 1, config.activation)
+    self._normalizer = [normalizer]  # A list, so the normaliser is not saved twice.
+
+  def forward(self, obs):
+    return self.net(self._normalizer[0](obs)).squeeze(-1)

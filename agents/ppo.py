@@ -1,0 +1,81 @@
+"""Proximal Policy Optimisation with a clipped surrogate (Schulman et al. 2017).
+
+The loss, per minibatch of valid samples, reads as in the paper:
+  ratio      = exp(log pi(a|s) - log pi_old(a|s))
+  L_clip     = -mean(min(ratio * A, clip(ratio, 1 - eps, 1 + eps) * A))
+  L_value    = 0.5 * mean((V(s) - R)^2)
+  L          = L_clip + c_v * L_value - c_e * entropy
+with A from GAE(lambda) normalised per minibatch, and R = A + V_old.
+"""
+
+import dataclasses
+
+import torch
+
+from agents import on_policy
+
+
+@dataclasses.dataclass
+class PPOConfig:
+  """PPO's hyperparameters; the defaults train the locogen Ant primitives."""
+  learning_rate: float = 3e-4
+  discount: float = 0.99
+  gae_lambda: float = 0.95
+  clip_epsilon: float = 0.2
+  num_epochs: int = 6
+  num_minibatches: int = 8
+  value_cost: float = 0.5
+  entropy_cost: float = 0.0
+  max_grad_norm: float = 0.5
+  # Rewards are in [0, 1] per step, so returns reach ~100 at gamma 0.99; scaling them to ~10
+  # keeps the value regression well conditioned.
+  reward_scale: float = 0.1
+  anneal_learning_rate: bool = True
+  rollout_length: int = 128  # Steps per environment between updates.
+
+
+class PPOLearner(on_policy.OnPolicyLearner):
+  """Runs `num_epochs` passes of minibatch PPO over each rollout."""
+
+  def __init__(self, network_config, dataset, config=PPOConfig(), seed=0, total_updates=None):
+    super().__init__(network_config, dataset, config.learning_rate, config.discount,
+                     config.gae_lambda, seed, config.reward_scale,
+                     total_updates if config.anneal_learning_rate else None)
+    self.config = config
+
+  def step(self):
+    config = self.config
+    samples = self._prepare()
+    n = samples['action'].shape[0]
+    learning_rate = self._anneal_learning_rate()
+    self.policy.train()
+    sums = {'policy_loss': 0.0, 'value_loss': 0.0, 'entropy': 0.0, 'approx_kl': 0.0,
+            'clip_fraction': 0.0, 'policy_grad_norm': 0.0}
+    count = 0
+    for _ in range(config.num_epochs):
+      for index in torch.randperm(n).tensor_split(config.num_minibatches):
+        obs, action = samples['observation'][index], samples['action'][index]
+        advantage = samples['advantage'][index]
+        advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
+
+        distribution = self.policy.distribution(obs)
+        log_ratio = distribution.log_prob(action).sum(-1) - samples['log_prob'][index]
+        ratio = log_ratio.exp()
+        clipped = ratio.clamp(1 - config.clip_epsilon, 1 + config.clip_epsilon)
+        policy_loss = -torch.min(ratio * advantage, clipped * advantage).mean()
+        value_loss = 0.5 * (self.value(obs) - samples['return'][index]).pow(2).mean()
+        entropy = distribution.entropy().sum(-1).mean()
+        loss = policy_loss + config.value_cost * value_loss - config.entropy_cost * entropy
+        policy_norm, _ = self._clip_and_step(loss, config.max_grad_norm)
+
+        with torch.no_grad():  # The "k3" estimator of KL(old || new), as in CleanRL.
+          sums['approx_kl'] += float(((ratio - 1) - log_ratio).mean())
+          sums['clip_fraction'] += float(((ratio - 1).abs() > config.clip_epsilon).float().mean())
+        sums['policy_loss'] += policy_loss.item()
+        sums['value_loss'] += value_loss.item()
+        sums['entropy'] += entropy.item()
+        sums['policy_grad_norm'] += policy_norm
+        count += 1
+    metrics = {k: v / count for k, v in sums.items()}
+    metrics.update(batch_size=n, learning_rate=learning_rate)
+    return self._finish(samples, metrics)

@@ -1,0 +1,94 @@
+r"""Trains a locogen policy.
+
+  python agents/run.py --task=walk_neg_y [--agent=ppo|reinforce] [--num_steps=N] [--num_envs=K]
+      [--seed=S] [--workdir=DIR] [--resume] [--noise_obs=SIGMA] [--noise_hidden=SIGMA]
+      [--network=256,256]
+
+The run writes checkpoint.pt (every --checkpoint_interval seconds and at the end), policy.pt,
+episodes.csv, learner.csv and eval.json to its workdir (default runs/TASK_AGENT_sSEED), and ends
+with a deterministic evaluation. After a kill, the same command with --resume continues.
+"""
+
+import json
+import os
+import sys
+
+if __package__ in (None, ''):  # Run as a script: make the repository's packages importable.
+  sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+os.environ.setdefault('MUJOCO_GL', 'egl')  # Training renders nothing; this avoids GLFW's warning.
+
+from absl import app  # pylint: disable=g-import-not-at-top
+from absl import flags
+
+import locogen_suite
+from agents import checkpointing
+from agents import evaluate
+from agents import experiment
+from agents import policies
+from agents import video
+
+_TASKS = sorted({task for _, task in locogen_suite.ALL_TASKS})
+_DEFAULTS = experiment.TrainConfig()
+
+flags.DEFINE_enum('task', _DEFAULTS.task, _TASKS, 'Task to train on.')
+flags.DEFINE_enum('agent', _DEFAULTS.agent, experiment.AGENTS,
+                  'Learner: ppo, or reinforce (the original study\'s preset).')
+flags.DEFINE_integer('num_steps', _DEFAULTS.num_steps, 'Environment steps to train for.',
+                     lower_bound=1)
+flags.DEFINE_integer('num_envs', _DEFAULTS.num_envs, 'Environments stepped together.',
+                     lower_bound=1)
+flags.DEFINE_integer('num_workers', min(2, os.cpu_count() or 1),
+                     'Worker processes stepping the environments (0: in this process).',
+                     lower_bound=0)
+flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the networks and environments.')
+flags.DEFINE_string('workdir', None, 'Run folder; default runs/TASK_AGENT_sSEED.')
+flags.DEFINE_bool('resume', False, 'Continue from the workdir\'s checkpoint.')
+flags.DEFINE_float('noise_obs', 0.0, 'Std of training-time observation noise (sigma_eps).',
+                   lower_bound=0.0)
+flags.DEFINE_float('noise_hidden', 0.0, 'Std of training-time hidden-layer noise (sigma_gamma).',
+                   lower_bound=0.0)
+flags.DEFINE_list('network', None, 'Hidden layer sizes, e.g. 64,64; default: the agent preset '
+                  '(ppo 128,128 tanh; reinforce 32,32,32 relu).')
+flags.DEFINE_enum('activation', None, ['tanh', 'relu', 'elu'], 'Hidden activation.')
+flags.DEFINE_float('checkpoint_interval', _DEFAULTS.checkpoint_interval,
+                   'Seconds between checkpoints.', lower_bound=1.0)
+flags.DEFINE_integer('eval_episodes', _DEFAULTS.eval_episodes,
+                     'Deterministic evaluation episodes at the end (0 to skip).', lower_bound=0)
+
+
+@flags.validator('network', message='--network must be positive integers, e.g. 64,64.')
+def _check_network(value):
+  return value is None or (len(value) > 0 and all(v.isdigit() and int(v) > 0 for v in value))
+
+
+FLAGS = flags.FLAGS
+
+
+def main(argv):
+  if len(argv) > 1:
+    sys.exit(f'error: unexpected arguments {argv[1:]}; flags are given as --name=value.')
+  workdir = FLAGS.workdir or os.path.join('runs', f'{FLAGS.task}_{FLAGS.agent}_s{FLAGS.seed}')
+  config = experiment.TrainConfig(
+      task=FLAGS.task, agent=FLAGS.agent, num_steps=FLAGS.num_steps, num_envs=FLAGS.num_envs,
+      num_workers=FLAGS.num_workers, seed=FLAGS.seed, workdir=workdir, resume=FLAGS.resume,
+      noise_obs=FLAGS.noise_obs, noise_hidden=FLAGS.noise_hidden,
+      hidden=tuple(int(v) for v in FLAGS.network) if FLAGS.network else None,
+      activation=FLAGS.activation, checkpoint_interval=FLAGS.checkpoint_interval)
+  try:
+    policy_path = experiment.train(config)
+  except (ValueError, checkpointing.CheckpointError) as e:
+    sys.exit(f'error: {e}')
+  except KeyboardInterrupt:
+    sys.exit(f'\ninterrupted: the checkpoint in {workdir} is saved; add --resume to continue.')
+  print(f'policy: {policy_path}')
+  if FLAGS.eval_episodes:
+    metrics, _ = evaluate.evaluate(policies.load_policy(policy_path), FLAGS.task,
+                                   episodes=FLAGS.eval_episodes, seed=FLAGS.seed + 1000)
+    video.write_text_atomic(os.path.join(workdir, 'eval.json'), json.dumps(metrics, indent=2))
+    print('evaluation (deterministic, %d episodes):' % FLAGS.eval_episodes)
+    for key, value in metrics.items():
+      print(f'  {key:>20}: {value:.3f}' if isinstance(value, float) else f'  {key:>20}: {value}')
+
+
+if __name__ == '__main__':
+  app.run(main)

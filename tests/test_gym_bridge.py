@@ -1,0 +1,152 @@
+"""Tests of the Gymnasium ids that locogen_suite.gym_envs registers through Shimmy."""
+
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip('gymnasium')
+pytest.importorskip('shimmy')
+
+# pylint: disable=g-import-not-at-top,wrong-import-position
+from gymnasium.utils import env_checker
+
+import locogen_suite
+from locogen_suite import gym_envs
+
+_ZERO = np.zeros(8)
+
+
+def _run_episode(env, seed, actions=None):
+  """Returns the observations, rewards and end flags of one episode."""
+  obs, _ = env.reset(seed=seed)
+  observations, rewards = [obs], []
+  for t in range(10_000):
+    action = _ZERO if actions is None else actions[t]
+    obs, reward, terminated, truncated, _ = env.step(action)
+    observations.append(obs)
+    rewards.append(reward)
+    if terminated or truncated:
+      return observations, rewards, terminated, truncated
+  raise AssertionError('The episode did not end.')
+
+
+def _assert_same_observations(first, second):
+  assert len(first) == len(second)
+  for a, b in zip(first, second):
+    assert a.keys() == b.keys()
+    for key in a:
+      np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_every_task_has_an_id():
+  assert len(gym_envs.ENV_IDS) == len(locogen_suite.ALL_TASKS)
+  for id_ in gym_envs.ENV_IDS:
+    assert id_ in gym.registry
+  for id_ in ('locogen/AntWalk-v0', 'locogen/AntWalkPosX-v0', 'locogen/AntWalkNegX-v0',
+              'locogen/AntWalkPosY-v0', 'locogen/AntWalkNegY-v0', 'locogen/AntGoto-v0'):
+    assert id_ in gym_envs.ENV_IDS
+
+
+def test_register_envs_again_is_silent():
+  before = dict(gym.registry)
+  with warnings.catch_warnings():
+    warnings.simplefilter('error')
+    gym_envs.register_envs()
+  assert dict(gym.registry) == before
+
+
+def test_make_without_importing_locogen_first():
+  # Gymnasium 1.x has no plugin loading: the id names the module that registers it.
+  code = ('import sys; import gymnasium as gym; '
+          'assert "locogen_suite" not in sys.modules; '
+          'env = gym.make("locogen_suite.gym_envs:locogen/AntGoto-v0"); '
+          'obs, _ = env.reset(seed=0); env.step(env.action_space.sample()); '
+          'print(sorted(obs))')
+  result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120, check=False)
+  assert result.returncode == 0, result.stderr
+  assert "'command'" in result.stdout
+
+
+# dm_control's observation specs are unbounded, which check_env warns about.
+@pytest.mark.filterwarnings('ignore:.*infinity:UserWarning')
+@pytest.mark.parametrize('id_', ['locogen/AntGoto-v0', 'locogen/AntWalkPosX-v0'])
+def test_check_env(id_):
+  env = gym.make(id_)
+  # The render check would open a 'human' window; rendering is tested below.
+  env_checker.check_env(env.unwrapped, skip_render_check=True)
+  env.close()
+
+
+def test_make_kwargs_reach_the_task():
+  env = gym.make('locogen/AntGoto-v0', goal=(3, 0))
+  env.reset(seed=0)
+  np.testing.assert_array_equal(env.unwrapped.physics.goal_position(), [3, 0])
+
+
+@pytest.mark.skipif(os.environ.get('MUJOCO_GL') == 'disable', reason='Rendering is switched off.')
+def test_render_mode_and_kwargs_reach_shimmy():
+  env = gym.make('locogen/AntGoto-v0', render_mode='rgb_array',
+                 render_kwargs={'width': 32, 'height': 24})
+  env.reset(seed=0)
+  assert env.unwrapped.render_mode == 'rgb_array'
+  assert env.render().shape == (24, 32, 3)
+  env.close()
+
+
+def test_seeded_resets_are_reproducible():
+  env = gym.make('locogen/AntGoto-v0', time_limit=1)
+  actions = np.random.RandomState(0).uniform(-1, 1, size=(20, 8))
+  first = _run_episode(env, seed=7, actions=actions)
+  # A second env: the same seed must not depend on what ran before.
+  other = gym.make('locogen/AntGoto-v0', time_limit=1)
+  other.reset(seed=1)
+  second = _run_episode(other, seed=7, actions=actions)
+  _assert_same_observations(first[0], second[0])
+  assert first[1:] == second[1:]
+  third, _ = env.reset(seed=8)
+  assert not np.array_equal(third['joint_angles'], first[0][0]['joint_angles'])
+
+
+@pytest.mark.parametrize('id_,steps', [('locogen/AntWalkPosX-v0', 200),
+                                       ('locogen/AntGoto-v0', 300)])
+def test_time_limit_is_truncation(id_, steps):
+  env = gym.make(id_)
+  # dm_control's own time limit ends the episode; there is no second one in the spec.
+  assert env.spec.max_episode_steps is None
+  observations, _, terminated, truncated = _run_episode(env, seed=0)
+  assert len(observations) - 1 == steps
+  assert truncated and not terminated
+
+
+def test_time_limit_kwarg_sets_episode_length():
+  env = gym.make('locogen/AntWalkPosX-v0', time_limit=1)
+  observations, _, terminated, truncated = _run_episode(env, seed=0)
+  assert len(observations) - 1 == 20  # 1 s at 0.05 s a step.
+  assert truncated and not terminated
+
+
+def test_fall_is_termination():
+  env = gym.make('locogen/AntWalkPosX-v0')
+  env.reset(seed=0)
+  physics = env.unwrapped.physics
+  with physics.reset_context():
+    physics.data.qpos[2] = 0.75
+    physics.data.qpos[3:7] = 0, 1, 0, 0  # Half a turn about x: upside down.
+  _, _, terminated, truncated, info = env.step(_ZERO)
+  assert terminated and not truncated
+  assert info['timestep.discount'] == 0
+
+
+def test_stable_baselines3_ppo_learns():
+  sb3 = pytest.importorskip('stable_baselines3')
+  env = gym.make('locogen/AntWalkPosX-v0')
+  model = sb3.PPO('MultiInputPolicy', env, n_steps=64, batch_size=32, n_epochs=1, seed=0,
+                  device='cpu')
+  model.learn(total_timesteps=128)
+  action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+  assert action.shape == (8,)
