@@ -130,6 +130,7 @@ class Physics(mujoco.Physics):
     model, raw = self.model, self.data.ptr
     torso = model.name2id('torso', 'body')
     self._qpos, self._qvel, self._ctrl = raw.qpos, raw.qvel, raw.ctrl
+    self._ctrl_low, self._ctrl_high = model.actuator_ctrlrange.T.copy()
     self._torso_xpos, self._torso_xmat = raw.xpos[torso], raw.xmat[torso]
     sensor = {name: model.sensor_adr[model.name2id(name, 'sensor')]
               for name in ('torso_velocimeter', 'torso_gyro')}
@@ -159,6 +160,10 @@ class Physics(mujoco.Physics):
 
   def _divergence_count(self):
     return sum(warning.number for warning in self._divergence_warnings)
+
+  def set_clipped_control(self, action):
+    """Sets the controls to `action` clipped to the actuators' control range."""
+    np.clip(action, self._ctrl_low, self._ctrl_high, out=self._ctrl)
 
   def reset(self, keyframe_id=None):
     super().reset(keyframe_id)
@@ -273,13 +278,13 @@ class _AntTask(base.Task):
     super().initialize_episode(physics)
 
   def before_step(self, action, physics):
-    """Checks the action, then sets it; MuJoCo clips it to the actuators' +-1 range."""
+    """Checks the action, then applies it clipped to the actuators' range (+-1)."""
     action = np.asarray(action, dtype=np.float64)
     if action.shape != (_NUM_JOINTS,):
       raise ValueError(f'Action must have shape ({_NUM_JOINTS},), got {action.shape}.')
     if not np.isfinite(action).all():
       raise ValueError(f'Action contains NaN or inf: {action!r}.')
-    physics.set_control(action)
+    physics.set_clipped_control(action)
 
   def get_termination(self, physics):
     """Ends the episode (discount 0) when the Ant falls over or the simulation diverges."""

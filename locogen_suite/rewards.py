@@ -30,6 +30,7 @@ def tolerance(x, bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_mar
   distance = (lower - x if x < lower else x - upper) / margin
   if sigmoid == 'gaussian':
     scale = math.sqrt(-2 * math.log(value_at_margin))
-    return math.exp(-0.5 * (distance * scale) ** 2)
+    scaled = distance * scale
+    return math.exp(-0.5 * scaled * scaled)  # `** 2` would overflow where this gives 0.
   scaled = distance * (1 - value_at_margin)
   return 1 - scaled if abs(scaled) < 1 else 0.0

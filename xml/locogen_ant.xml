@@ -32,8 +32,6 @@
     <!-- A plane collides everywhere; its size only sets what is drawn (100 m x 100 m). -->
     <geom name="floor" type="plane" size="50 50 .1" material="grid" contype="1" conaffinity="1"
           condim="3"/>
-    <!-- Fixed top-down view of the region where goals are drawn. -->
-    <camera name="top" pos="0 0 24" xyaxes="1 0 0 0 1 0" fovy="45"/>
 
     <body name="torso" pos="0 0 0.75">
       <freejoint name="root"/>
@@ -82,6 +80,13 @@
           <geom name="back_right_shin" fromto="0 0 0 0.4 -0.4 0" material="effector"/>
         </body>
       </body>
+    </body>
+
+    <!-- Fixed top-down view of the region where goals are drawn. It sits in a body of its own
+         after the torso because MuJoCo numbers the world body's cameras first, and camera 0
+         must be the tracking camera. -->
+    <body name="top_view">
+      <camera name="top" pos="0 0 24" xyaxes="1 0 0 0 1 0" fovy="45"/>
     </body>
 
     <!-- The goal: a mocap body, so the viewer can drag it (double-click, then Ctrl+right-drag).

@@ -1,0 +1,881 @@
+"""Behaviour of the locogen_ant domain: what its rewards, commands and checks promise.
+
+dm_control's SuiteTest (test_dm_control_conformance.py) already checks specs, reward ranges and
+that the same seed gives the same trajectory; this file checks what is particular to the Ant.
+Reference values are computed here from raw mjData and the task docstrings, not from the
+Physics accessors under test.
+"""
+
+import copy
+import importlib
+import math
+import os
+import types
+
+from dm_control import suite
+from dm_control.rl import control
+from dm_control.utils import rewards as dm_rewards
+from lxml import etree
+import mujoco as mj
+import numpy as np
+import pytest
+
+import locogen_suite
+from locogen_suite import locogen_ant
+from locogen_suite import rewards
+
+_DOMAIN = 'locogen_ant'
+_TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto')
+_WALK_HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': math.pi, 'walk_pos_y': math.pi / 2,
+                  'walk_neg_y': -math.pi / 2}
+_GOAL_GEOMS = ('goal', 'goal_pole')
+_UPRIGHT_COS = math.cos(math.radians(30))
+_NUM_ACTIONS = 8
+
+
+def _env(task_name, seed=0, **task_kwargs):
+  return locogen_suite.load(_DOMAIN, task_name, task_kwargs={'random': seed, **task_kwargs})
+
+
+def _quat(yaw=0.0, pitch=0.0):
+  """Returns the quaternion of a rotation by `yaw` about world z after `pitch` about the body y."""
+  q_yaw = np.array([math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)])
+  q_pitch = np.array([math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0])
+  quat = np.empty(4)
+  mj.mju_mulQuat(quat, q_yaw, q_pitch)
+  return quat
+
+
+_UPSIDE_DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # Half a turn about x: the torso's z-axis is -z.
+
+
+def _pose(physics, xy=(0.0, 0.0), z=0.75, quat=(1.0, 0.0, 0.0, 0.0), velocity=(0.0, 0.0)):
+  """Places the torso and gives it a horizontal velocity, everything else at rest; recomputes.
+
+  `reset_context` is not used on purpose: mj_resetData would move the mocap goal back.
+  """
+  physics.data.qpos[:2] = xy
+  physics.data.qpos[2] = z
+  physics.data.qpos[3:7] = quat
+  physics.data.qvel[:] = 0.0
+  physics.data.qvel[:2] = velocity
+  physics.forward()
+
+
+def _set_goal(physics, xy):
+  physics.named.data.mocap_pos['goal'][:2] = xy
+
+
+def _torso(physics):
+  """Returns the torso's (xy, yaw, horizontal velocity, z-axis z) read from raw mjData."""
+  xmat = physics.named.data.xmat['torso'].reshape(3, 3)
+  xy = physics.named.data.xpos['torso'][:2].copy()
+  yaw = math.atan2(xmat[1, 0], xmat[0, 0])
+  return xy, yaw, physics.named.data.qvel['root'][:2].copy(), xmat[2, 2]
+
+
+def _rotate(vector, angle):
+  c, s = math.cos(angle), math.sin(angle)
+  return np.array([c * vector[0] - s * vector[1], s * vector[0] + c * vector[1]])
+
+
+def _reference_upright(z):
+  """Docstring: 1 while tilted less than 30 degrees, linearly down to 0 upside down."""
+  return 1.0 if z >= _UPRIGHT_COS else max(0.0, (z + 1) / (_UPRIGHT_COS + 1))
+
+
+def _reference_walk_reward(physics, heading, target_speed=3.0):
+  """Walk's docstring: upright * (1 + 4 * move * straight) / 5."""
+  _, _, velocity, z = _torso(physics)
+  forward, sideways = _rotate(velocity, -heading)
+  move = min(max(forward / target_speed, 0.0), 1.0)
+  straight = 0.1 ** (sideways ** 2)  # Gaussian: 1 at 0, 0.1 at 1 m/s.
+  return _reference_upright(z) * (1 + 4 * move * straight) / 5
+
+
+def _reference_goto_reward(physics, goal, radius=0.5):
+  """Goto's docstring: upright * (proximity + arrived * still + (1 - arrived) * approach) / 2."""
+  xy, _, velocity, z = _torso(physics)
+  vector = np.asarray(goal) - xy
+  distance = np.linalg.norm(vector)
+  towards = velocity @ vector / distance
+  speed = np.linalg.norm(velocity)
+  proximity = 1.0 if distance <= radius else max(0.0, 1 - (distance - radius) / 10)
+  approach = min(max(towards / 1.5, 0.0), 1.0)
+  still = 1.0 if speed <= 0.1 else 0.1 ** ((speed - 0.1) ** 2)
+  arrived = 1.0 if distance <= radius else 0.1 ** (((distance - radius) / radius) ** 2)
+  return _reference_upright(z) * (proximity + arrived * still + (1 - arrived) * approach) / 2
+
+
+def _warning_counts(physics):
+  return {name: physics.data.warning[getattr(mj.mjtWarning, name)].number
+          for name in ('mjWARN_BADQPOS', 'mjWARN_BADQVEL', 'mjWARN_BADQACC')}
+
+
+def test_the_domain_has_the_six_documented_tasks():
+  assert set(locogen_suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_TASKS)
+
+
+# ---------------------------------------------------------------------------------------------
+# The goal marker is never touched.
+
+
+def _goal_geom_ids(physics):
+  return [physics.model.name2id(name, 'geom') for name in _GOAL_GEOMS]
+
+
+def _goal_contacts(physics, goal_ids):
+  ncon = physics.data.ncon
+  geoms = np.concatenate([physics.data.contact.geom1[:ncon], physics.data.contact.geom2[:ncon]])
+  return int(np.isin(geoms, goal_ids).sum())
+
+
+def _goto_physics(collidable_goal=False):
+  """Returns goto's Physics; optionally with the goal's geoms made to collide, as a control."""
+  xml_string, assets = locogen_ant.get_model_and_assets(goal=True)
+  if collidable_goal:
+    mjcf = etree.XML(xml_string)
+    for name in _GOAL_GEOMS:
+      geom = mjcf.find(f'.//geom[@name="{name}"]')
+      geom.set('contype', '1')
+      geom.set('conaffinity', '1')
+    xml_string = etree.tostring(mjcf)
+  return locogen_ant.Physics.from_xml_string(xml_string, assets)
+
+
+def test_goal_geoms_have_no_collision_flags():
+  physics = _env('goto').physics
+  ids = _goal_geom_ids(physics)
+  np.testing.assert_array_equal(physics.model.geom_contype[ids], 0)
+  np.testing.assert_array_equal(physics.model.geom_conaffinity[ids], 0)
+
+
+def _random_rollout_goal_contacts(physics, steps, goal_follows_torso, seed=0):
+  """Random actions in goto, one physics step per control step; returns total goal contacts."""
+  task = locogen_ant.Goto(goal_distance=(0.0, 1.5), random=seed)
+  env = control.Environment(physics, task, n_sub_steps=1, time_limit=10)
+  goal_ids = _goal_geom_ids(physics)
+  rng = np.random.RandomState(seed)
+  env.reset()
+  contacts = 0
+  for _ in range(steps):
+    if goal_follows_torso:
+      physics.set_goal_position(physics.torso_position()[:2])
+    time_step = env.step(rng.uniform(-1, 1, _NUM_ACTIONS))
+    contacts += _goal_contacts(physics, goal_ids)
+    if time_step.last():
+      env.reset()
+  return contacts
+
+
+@pytest.mark.parametrize('goal_follows_torso', [False, True], ids=['near_goal', 'goal_on_torso'])
+def test_nothing_contacts_the_goal_under_random_actions(goal_follows_torso):
+  assert _random_rollout_goal_contacts(_goto_physics(), 2500, goal_follows_torso) == 0
+
+
+def test_goal_contact_check_would_see_a_collidable_goal():
+  # The control for the test above: the same rollout with collidable goal geoms has contacts.
+  assert _random_rollout_goal_contacts(_goto_physics(collidable_goal=True), 200, True) > 0
+
+
+def _drop_on_goal(physics, goal_xy, steps=60):
+  """Drops the ant from 1.5 m above the origin with the goal at `goal_xy`; returns its qpos."""
+  env = control.Environment(physics, locogen_ant.Goto(goal=goal_xy, random=0), time_limit=10,
+                            control_timestep=0.05)
+  env.reset()
+  _pose(physics, xy=(0.0, 0.0), z=1.5)
+  goal_ids = _goal_geom_ids(physics)
+  trajectory, contacts = [], 0
+  for _ in range(steps):
+    env.step(np.zeros(_NUM_ACTIONS))
+    trajectory.append(physics.data.qpos.copy())
+    contacts += _goal_contacts(physics, goal_ids)
+  return np.array(trajectory), contacts
+
+
+def test_ant_dropped_onto_the_goal_falls_through_it():
+  on_goal, contacts = _drop_on_goal(_goto_physics(), (0.0, 0.0))
+  far_from_goal, _ = _drop_on_goal(_goto_physics(), (30.0, 30.0))
+  assert contacts == 0
+  # The goal cannot change the dynamics in any way.
+  np.testing.assert_array_equal(on_goal, far_from_goal)
+  # The torso came down past the 1 m pole's top and rests on the floor, not on the marker.
+  assert on_goal[-1, 2] < 0.9
+  # Control: a collidable goal would have been hit.
+  _, collidable_contacts = _drop_on_goal(_goto_physics(collidable_goal=True), (0.0, 0.0))
+  assert collidable_contacts > 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Rewards mean what they say.
+
+
+@pytest.mark.parametrize('velocity', [(3.0, 0.0), (-3.0, 0.0), (0.0, 3.0), (0.0, -3.0)])
+def test_walk_rewards_only_the_commanded_direction(velocity):
+  heading_of_velocity = math.atan2(velocity[1], velocity[0])
+  for task_name, heading in _WALK_HEADINGS.items():
+    env = _env(task_name)
+    env.reset()
+    _pose(env.physics, velocity=velocity)
+    reward = env.task.get_reward(env.physics)
+    if math.isclose(math.cos(heading - heading_of_velocity), 1.0):
+      assert reward > 0.99, task_name
+    else:
+      # Only the upright share (0.2) remains when the ant moves across or against the heading.
+      assert reward <= 0.2 + 1e-9, task_name
+
+
+def test_walk_reward_grows_with_speed_along_the_heading():
+  env = _env('walk_pos_x')
+  env.reset()
+  values = []
+  for speed in (0.0, 0.5, 1.5, 2.5, 3.0):
+    _pose(env.physics, velocity=(speed, 0.0))
+    values.append(env.task.get_reward(env.physics))
+  assert values[0] == pytest.approx(0.2)
+  assert values[-1] == pytest.approx(1.0)
+  assert all(a < b for a, b in zip(values, values[1:])), values
+
+
+def test_sideways_drift_lowers_the_walk_reward():
+  env = _env('walk_pos_x')
+  env.reset()
+  def reward(drift):
+    _pose(env.physics, velocity=(3.0, drift))
+    return env.task.get_reward(env.physics)
+  values = [reward(drift) for drift in (0.0, 0.25, 0.5, 1.0)]
+  assert all(a > b for a, b in zip(values, values[1:])), values
+  assert reward(0.5) == pytest.approx(reward(-0.5))
+  assert reward(1.0) == pytest.approx((1 + 4 * 0.1) / 5)  # The drift factor is 0.1 at 1 m/s.
+
+
+def test_walk_reward_falls_with_tilt():
+  env = _env('walk_pos_x')
+  env.reset()
+  def reward(tilt_degrees):
+    _pose(env.physics, z=1.5, quat=_quat(pitch=math.radians(tilt_degrees)), velocity=(3.0, 0.0))
+    return env.task.get_reward(env.physics)
+  assert reward(20) == pytest.approx(1.0)  # Up to 30 degrees of tilt is free.
+  assert 1.0 > reward(60) > reward(120) > reward(170) > 0.0
+  assert reward(180) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize('task_name', _TASKS)
+def test_upside_down_scores_nothing_and_ends_the_episode(task_name):
+  env = _env(task_name)
+  env.reset()
+  heading = env.task.heading if task_name.startswith('walk') else 0.0
+  velocity = 3.0 * np.array([math.cos(heading), math.sin(heading)])
+  _pose(env.physics, z=1.5, quat=_UPSIDE_DOWN, velocity=velocity)
+  assert env.task.get_reward(env.physics) == pytest.approx(0.0, abs=1e-9)
+  assert env.task.get_termination(env.physics) == 0.0
+  time_step = env.step(np.zeros(_NUM_ACTIONS))
+  assert time_step.last()
+  assert time_step.discount == 0.0
+  assert time_step.reward < 0.05
+
+
+@pytest.mark.parametrize('tilt_degrees, fallen', [(60, False), (120, True)])
+def test_falling_past_horizontal_ends_the_episode(tilt_degrees, fallen):
+  env = _env('walk_pos_x')
+  env.reset()
+  _pose(env.physics, z=1.5, quat=_quat(pitch=math.radians(tilt_degrees)))
+  time_step = env.step(np.zeros(_NUM_ACTIONS))
+  assert time_step.last() == fallen
+  assert time_step.discount == (0.0 if fallen else 1.0)
+
+
+def _goto_reward(env, torso_xy, goal, velocity=(0.0, 0.0)):
+  _pose(env.physics, xy=torso_xy, velocity=velocity)
+  env.physics.set_goal_position(goal)
+  return env.task.get_reward(env.physics)
+
+
+def test_goto_reward_is_highest_standing_still_at_the_goal():
+  env = _env('goto')
+  env.reset()
+  at_goal_still = _goto_reward(env, (1.0, -2.0), (1.0, -2.0))
+  at_goal_moving = _goto_reward(env, (1.0, -2.0), (1.0, -2.0), velocity=(1.0, 0.0))
+  near_still = _goto_reward(env, (1.0, -2.0), (2.0, -2.0))
+  far_still = _goto_reward(env, (1.0, -2.0), (6.0, -2.0))
+  assert at_goal_still == pytest.approx(1.0)
+  assert at_goal_still > at_goal_moving
+  assert at_goal_still > near_still > far_still
+  assert 0.0 < far_still < 0.5
+
+
+def test_goto_approaching_scores_more_than_moving_away():
+  env = _env('goto')
+  env.reset()
+  for speed in (0.5, 1.5):
+    towards = _goto_reward(env, (0.0, 0.0), (5.0, 0.0), velocity=(speed, 0.0))
+    away = _goto_reward(env, (0.0, 0.0), (5.0, 0.0), velocity=(-speed, 0.0))
+    still = _goto_reward(env, (0.0, 0.0), (5.0, 0.0))
+    assert towards > still >= away, speed
+  # Across the goal direction neither helps nor hurts the approach term.
+  assert (_goto_reward(env, (0.0, 0.0), (5.0, 0.0), velocity=(0.0, 1.5)) ==
+          pytest.approx(_goto_reward(env, (0.0, 0.0), (5.0, 0.0))))
+
+
+@pytest.mark.parametrize('task_name', _TASKS)
+def test_rewards_follow_their_docstring_formulas_along_random_rollouts(task_name):
+  env = _env(task_name, seed=3)
+  rng = np.random.RandomState(3)
+  time_step = env.reset()
+  checked = 0
+  for _ in range(150):
+    time_step = env.step(rng.uniform(-1, 1, _NUM_ACTIONS))
+    if time_step.first():  # A fall ended the last episode.
+      continue
+    if task_name == 'goto':
+      expected = _reference_goto_reward(env.physics, env.physics.named.data.mocap_pos['goal'][:2])
+    else:
+      expected = _reference_walk_reward(env.physics, env.task.heading)
+    assert time_step.reward == pytest.approx(expected, rel=1e-9, abs=1e-12)
+    assert 0.0 <= time_step.reward <= 1.0
+    checked += 1
+  assert checked > 100
+
+
+# ---------------------------------------------------------------------------------------------
+# The command.
+
+
+@pytest.mark.parametrize('yaw', [0.0, 0.4, math.pi / 2, -2.5, math.pi])
+@pytest.mark.parametrize('task_name', sorted(_WALK_HEADINGS))
+def test_walk_command_is_the_heading_in_the_torso_yaw_frame(task_name, yaw):
+  env = _env(task_name)
+  env.reset()
+  heading = _WALK_HEADINGS[task_name]
+  expected = [math.cos(heading - yaw), math.sin(heading - yaw)]
+  _pose(env.physics, quat=_quat(yaw=yaw))
+  np.testing.assert_allclose(env.task.get_observation(env.physics)['command'], expected,
+                             atol=1e-12)
+  # Tilt does not change it: the command lives in the yaw frame, not the torso frame.
+  _pose(env.physics, z=1.5, quat=_quat(yaw=yaw, pitch=0.5))
+  np.testing.assert_allclose(env.task.get_observation(env.physics)['command'], expected,
+                             atol=1e-12)
+
+
+def test_walk_pos_x_command_points_forward_when_facing_x():
+  env = _env('walk_pos_x')
+  time_step = env.reset()
+  _pose(env.physics)
+  np.testing.assert_allclose(env.task.get_observation(env.physics)['command'], [1.0, 0.0],
+                             atol=1e-12)
+  assert np.linalg.norm(time_step.observation['command']) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize('torso_xy, yaw, goal', [
+    ((0.0, 0.0), 0.0, (3.0, 0.0)),
+    ((0.0, 0.0), math.pi / 2, (3.0, 0.0)),
+    ((1.0, 2.0), -0.7, (-4.0, 5.0)),
+    ((-3.0, 1.0), 2.9, (2.5, -6.0)),
+])
+def test_goto_command_is_the_goal_vector_in_the_torso_yaw_frame(torso_xy, yaw, goal):
+  env = _env('goto')
+  env.reset()
+  _pose(env.physics, xy=torso_xy, quat=_quat(yaw=yaw))
+  env.physics.set_goal_position(goal)
+  expected = _rotate(np.subtract(goal, torso_xy), -yaw)
+  np.testing.assert_allclose(env.task.get_observation(env.physics)['command'], expected,
+                             atol=1e-12)
+
+
+@pytest.mark.parametrize('how', ['mocap_pos', 'set_goal_position'])
+def test_moving_the_goal_mid_episode_retargets_the_next_step(how):
+  unmoved, moved = _env('goto', goal=(3.0, 0.0)), _env('goto', goal=(3.0, 0.0))
+  unmoved.reset()
+  moved.reset()
+  rng = np.random.RandomState(0)
+  for _ in range(10):
+    action = rng.uniform(-1, 1, _NUM_ACTIONS)
+    unmoved.step(action)
+    moved.step(action)
+  new_goal = np.array([-2.0, 4.0])
+  if how == 'mocap_pos':
+    _set_goal(moved.physics, new_goal)
+  else:
+    moved.physics.set_goal_position(new_goal)
+  action = rng.uniform(-1, 1, _NUM_ACTIONS)
+  before, after = unmoved.step(action), moved.step(action)
+
+  np.testing.assert_array_equal(unmoved.physics.data.qpos, moved.physics.data.qpos)
+  np.testing.assert_array_equal(moved.physics.goal_position(), new_goal)
+  xy, yaw, _, _ = _torso(moved.physics)
+  np.testing.assert_allclose(after.observation['command'], _rotate(new_goal - xy, -yaw),
+                             atol=1e-12)
+  assert not np.allclose(after.observation['command'], before.observation['command'])
+  assert after.reward == pytest.approx(_reference_goto_reward(moved.physics, new_goal))
+  assert after.reward != pytest.approx(before.reward)
+
+
+def test_a_new_episode_draws_a_new_goal_after_a_moved_one():
+  env = _env('goto')
+  env.reset()
+  env.physics.set_goal_position((40.0, 40.0))
+  env.reset()
+  distance = np.linalg.norm(env.physics.goal_position())
+  assert 1.0 <= distance <= 8.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Observations.
+
+
+def _proprioception(observation):
+  return {key: value for key, value in observation.items() if key != 'command'}
+
+
+def test_observation_keys_and_shapes_are_shared_by_every_task():
+  specs = {}
+  for task_name in _TASKS:
+    env = _env(task_name)
+    observation = env.reset().observation
+    assert list(observation)[-1] == 'command'
+    assert observation['command'].shape == (2,)
+    specs[task_name] = [(key, value.shape, value.dtype)
+                        for key, value in _proprioception(observation).items()]
+    spec = env.observation_spec()
+    assert list(spec) == list(observation)
+    for key, value in observation.items():
+      assert spec[key].shape == value.shape and spec[key].dtype == value.dtype
+  first = specs[_TASKS[0]]
+  assert len(first) == 6
+  for task_name, spec in specs.items():
+    assert spec == first, task_name
+
+
+def test_observations_are_float64_copies():
+  env = _env('goto')
+  env.reset()
+  observation = env.step(np.zeros(_NUM_ACTIONS)).observation
+  kept = copy.deepcopy(observation)
+  data = env.physics.data
+  buffers = [data.qpos, data.qvel, data.xpos, data.xmat, data.sensordata, data.mocap_pos,
+             data.ctrl]
+  for key, value in observation.items():
+    assert isinstance(value, np.ndarray) and value.dtype == np.float64, key
+    assert not any(np.shares_memory(value, buffer) for buffer in buffers), key
+    value[...] = 123.0  # Writing into an observation must not write into the simulation.
+  assert env.physics.torso_position()[2] != 123.0
+  observation = env.step(np.zeros(_NUM_ACTIONS)).observation
+  new = env.step(np.ones(_NUM_ACTIONS)).observation
+  for key in observation:
+    assert not np.shares_memory(observation[key], new[key]), key
+  assert not np.array_equal(kept['joint_velocities'], new['joint_velocities'])
+
+
+def test_only_the_command_sees_the_goal():
+  env = _env('goto')
+  env.reset()
+  env.step(np.zeros(_NUM_ACTIONS))
+  before = env.task.get_observation(env.physics)
+  env.physics.set_goal_position((-5.0, 5.0))
+  after = env.task.get_observation(env.physics)
+  for key, value in _proprioception(before).items():
+    np.testing.assert_array_equal(value, after[key], err_msg=key)
+  assert not np.allclose(before['command'], after['command'])
+
+
+# ---------------------------------------------------------------------------------------------
+# Walk headings and goal-free walk models.
+
+
+def _headings(seed, episodes=6):
+  env = _env('walk', seed=seed)
+  headings = []
+  for _ in range(episodes):
+    observation = env.reset().observation
+    headings.append(env.task.heading)
+    np.testing.assert_allclose(
+        observation['command'], _rotate((math.cos(env.task.heading), math.sin(env.task.heading)),
+                                        -_torso(env.physics)[1]), atol=1e-12)
+  return headings
+
+
+def test_walk_without_heading_draws_one_per_episode():
+  headings = _headings(seed=1)
+  assert len(set(headings)) == len(headings)
+  assert all(-math.pi <= heading <= math.pi for heading in headings)
+  assert _headings(seed=1) == headings
+  assert _headings(seed=2) != headings
+
+
+def test_walk_with_a_heading_keeps_it():
+  env = _env('walk', heading=1.0)
+  for _ in range(3):
+    env.reset()
+    assert env.task.heading == 1.0
+
+
+@pytest.mark.parametrize('task_name', [name for name in _TASKS if name.startswith('walk')])
+def test_walk_models_have_no_goal(task_name):
+  physics = _env(task_name).physics
+  assert mj.mj_name2id(physics.model.ptr, mj.mjtObj.mjOBJ_BODY, 'goal') == -1
+  for name in _GOAL_GEOMS:
+    assert mj.mj_name2id(physics.model.ptr, mj.mjtObj.mjOBJ_GEOM, name) == -1
+  assert physics.model.nmocap == 0
+  with pytest.raises(ValueError, match='no goal'):
+    physics.goal_position()
+
+
+# ---------------------------------------------------------------------------------------------
+# Success.
+
+
+@pytest.mark.parametrize('offset, radius, success', [
+    ((0.0, 0.0), 0.5, True),
+    ((0.3, -0.3), 0.5, True),    # 0.42 m
+    ((0.49, 0.0), 0.5, True),
+    ((0.0, 0.51), 0.5, False),
+    ((0.4, 0.4), 0.5, False),    # 0.57 m
+    ((3.0, 0.0), 0.5, False),
+    ((0.0, 1.9), 2.0, True),
+    ((0.0, 2.1), 2.0, False),
+])
+def test_goto_success_is_being_within_the_goal_radius(offset, radius, success):
+  env = _env('goto', goal_radius=radius)
+  env.reset()
+  torso_xy = np.array([1.5, -0.5])
+  _pose(env.physics, xy=torso_xy, quat=_quat(yaw=0.8))
+  env.physics.set_goal_position(torso_xy + offset)
+  assert env.physics.goal_distance() == pytest.approx(np.linalg.norm(offset))
+  assert env.task.success(env.physics) == success
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad input.
+
+
+def test_unknown_domain_lists_the_valid_domains():
+  with pytest.raises(ValueError, match='locogen_ant'):
+    locogen_suite.load('cheetah_ant', 'goto')
+
+
+def test_unknown_task_lists_the_valid_tasks():
+  with pytest.raises(ValueError) as error:
+    locogen_suite.load(_DOMAIN, 'run')
+  for task_name in _TASKS:
+    assert repr(task_name) in str(error.value)
+
+
+def _state(physics):
+  data = physics.data
+  return [data.time, data.qpos.copy(), data.qvel.copy(), data.ctrl.copy(), data.act.copy(),
+          data.mocap_pos.copy()]
+
+
+@pytest.mark.parametrize('action', [np.zeros(7), np.zeros(9), np.zeros((1, 8)), np.zeros((8, 1)),
+                                    0.0, []], ids=['7', '9', '1x8', '8x1', 'scalar', 'empty'])
+def test_action_of_the_wrong_shape_is_refused(action):
+  env = _env('goto')
+  env.reset()
+  with pytest.raises(ValueError, match='shape'):
+    env.step(action)
+
+
+@pytest.mark.parametrize('bad', [np.nan, np.inf, -np.inf])
+def test_non_finite_action_is_refused_and_changes_nothing(bad):
+  env = _env('goto')
+  env.reset()
+  env.step(np.full(_NUM_ACTIONS, 0.5))
+  before = _state(env.physics)
+  action = np.zeros(_NUM_ACTIONS)
+  action[3] = bad
+  with pytest.raises(ValueError, match='NaN or inf'):
+    env.step(action)
+  for expected, actual in zip(before, _state(env.physics)):
+    np.testing.assert_array_equal(expected, actual)
+  assert env.step(np.zeros(_NUM_ACTIONS)).mid()  # The episode goes on.
+
+
+def test_out_of_range_actions_are_clipped_in_ctrl():
+  env = _env('goto')
+  env.reset()
+  action = np.array([5.0, -5.0, 1.5, -1.0001, 0.3, 1.0, -1.0, 100.0])
+  env.step(action)
+  np.testing.assert_array_equal(env.physics.data.ctrl, np.clip(action, -1.0, 1.0))
+
+
+def test_out_of_range_actions_apply_no_more_than_full_force():
+  env = _env('goto')
+  env.reset()
+  env.step(np.array([5.0, -5.0, 1.5, -1.0001, 0.3, 1.0, -1.0, 100.0]))
+  five = env.physics.data.actuator_force.copy()
+  env.reset()
+  env.step(np.array([1.0, -1.0, 1.0, -1.0, 0.3, 1.0, -1.0, 1.0]))
+  np.testing.assert_allclose(five, env.physics.data.actuator_force, rtol=1e-12)
+
+
+@pytest.mark.parametrize('task_name, kwargs', [
+    ('goto', {'goal_distance': (-1.0, 2.0)}),
+    ('goto', {'goal_distance': (3.0, 2.0)}),
+    ('goto', {'goal_distance': (1.0, np.inf)}),
+    ('goto', {'goal_distance': (np.nan, 2.0)}),
+    ('goto', {'goal': (np.nan, 0.0)}),
+    ('goto', {'goal': (1.0, np.inf)}),
+    ('goto', {'goal': (1.0, 2.0, 0.0)}),
+    ('goto', {'goal': 3.0}),
+    ('goto', {'goal_radius': 0.0}),
+    ('goto', {'goal_radius': -0.5}),
+    ('goto', {'goal_radius': np.nan}),
+    ('walk', {'heading': np.nan}),
+    ('walk', {'heading': np.inf}),
+    ('walk', {'target_speed': 0.0}),
+    ('walk', {'target_speed': -1.0}),
+    ('walk', {'target_speed': np.inf}),
+    ('walk_pos_x', {'target_speed': 0.0}),
+])
+def test_invalid_task_arguments_are_refused(task_name, kwargs):
+  with pytest.raises(ValueError):
+    _env(task_name, **kwargs)
+
+
+def test_a_huge_but_finite_goal_is_refused_or_rewarded_finitely():
+  # The task accepts any finite goal; then its reward must stay a number in [0, 1].
+  try:
+    env = _env('goto', goal=(1e200, 0.0))
+  except ValueError:
+    return
+  env.reset()
+  reward = env.step(np.zeros(_NUM_ACTIONS)).reward
+  assert 0.0 <= reward <= 1.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Divergence.
+
+
+def _blow_up_velocity(physics):
+  # A rotational speed: the quaternion stays normalised, so MuJoCo flags the velocity, not qpos.
+  physics.data.qvel[3] = 1e12
+
+
+def _blow_up_position(physics):
+  physics.data.qpos[0] = 1e12
+
+
+def _blow_up_acceleration(physics):
+  physics.model.actuator_gear[:, 0] = 1e30
+
+
+@pytest.mark.parametrize('blow_up, warning', [
+    (_blow_up_velocity, 'mjWARN_BADQVEL'),
+    (_blow_up_position, 'mjWARN_BADQPOS'),
+    (_blow_up_acceleration, 'mjWARN_BADQACC'),
+], ids=['qvel', 'qpos', 'qacc'])
+def test_divergence_ends_the_episode_cleanly_and_the_next_one_is_normal(blow_up, warning):
+  env = _env('goto')
+  gear = env.physics.model.actuator_gear.copy()
+  env.reset()
+  env.step(np.zeros(_NUM_ACTIONS))
+  assert _warning_counts(env.physics) == dict.fromkeys(_warning_counts(env.physics), 0)
+  blow_up(env.physics)
+  time_step = env.step(np.ones(_NUM_ACTIONS))  # MuJoCo must not raise, nor dm_control.
+
+  assert _warning_counts(env.physics)[warning] >= 1
+  assert env.physics.diverged()
+  assert time_step.last()
+  assert time_step.discount == 0.0
+  assert np.isfinite(time_step.reward)
+  for key, value in time_step.observation.items():
+    assert np.all(np.isfinite(value)), key
+
+  env.physics.model.actuator_gear[:] = gear
+  time_step = env.reset()
+  assert time_step.first()
+  assert not env.physics.diverged()
+  assert _warning_counts(env.physics) == dict.fromkeys(_warning_counts(env.physics), 0)
+  rng = np.random.RandomState(0)
+  for _ in range(20):
+    time_step = env.step(rng.uniform(-1, 1, _NUM_ACTIONS))
+    assert time_step.mid() and time_step.discount == 1.0
+    assert not env.physics.diverged()
+    assert all(np.all(np.isfinite(value)) for value in time_step.observation.values())
+
+
+def test_after_a_divergence_the_environment_resets_by_itself():
+  env = _env('walk_pos_x')
+  env.reset()
+  _blow_up_velocity(env.physics)
+  assert env.step(np.zeros(_NUM_ACTIONS)).last()
+  assert env.step(np.zeros(_NUM_ACTIONS)).first()
+  assert not env.physics.diverged()
+  assert env.step(np.zeros(_NUM_ACTIONS)).mid()
+
+
+# ---------------------------------------------------------------------------------------------
+# Registration with dm_control.suite.
+
+
+def test_dm_control_suite_loads_every_task():
+  for task_name in _TASKS:
+    env = suite.load(_DOMAIN, task_name, task_kwargs={'random': 0})
+    assert isinstance(env.physics, locogen_ant.Physics)
+    env.reset()
+    assert env.step(np.zeros(_NUM_ACTIONS)).reward is not None
+  assert set(suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_TASKS)
+
+
+def test_reimporting_and_reloading_is_harmless():
+  all_tasks = suite.ALL_TASKS
+  by_domain = dict(suite.TASKS_BY_DOMAIN)
+  import locogen_suite as again  # pylint: disable=g-import-not-at-top,reimported
+  assert again is locogen_suite
+  importlib.reload(locogen_suite)
+  locogen_suite._register_with_dm_control()  # pylint: disable=protected-access
+  assert suite.ALL_TASKS == all_tasks
+  assert len(set(suite.ALL_TASKS)) == len(suite.ALL_TASKS)
+  assert suite.TASKS_BY_DOMAIN == by_domain
+  assert suite._DOMAINS[_DOMAIN] is locogen_ant  # pylint: disable=protected-access
+  suite.load(_DOMAIN, 'goto').reset()
+
+
+def test_registration_refuses_to_replace_another_domain(monkeypatch):
+  impostor = types.ModuleType('someone_else.locogen_ant')
+  monkeypatch.setitem(suite._DOMAINS, _DOMAIN, impostor)  # pylint: disable=protected-access
+  with pytest.raises(ImportError, match='someone_else.locogen_ant'):
+    locogen_suite._register_with_dm_control()  # pylint: disable=protected-access
+  assert suite._DOMAINS[_DOMAIN] is impostor  # pylint: disable=protected-access
+  monkeypatch.undo()
+  assert suite._DOMAINS[_DOMAIN] is locogen_ant  # pylint: disable=protected-access
+  suite.load(_DOMAIN, 'goto').reset()
+
+
+# ---------------------------------------------------------------------------------------------
+# The scalar tolerance equals dm_control's.
+
+_XS = (-np.inf, -12.0, -3.0, -1.0, -0.5, -1e-9, 0.0, 1e-9, 0.25, 0.5, 0.866, 1.0, 1.5, 2.0, 3.7,
+       11.0, np.inf, np.nan)
+_BOUNDS = ((0.0, 0.0), (-1.0, 1.0), (0.5, 0.5), (0.0, np.inf), (-np.inf, 0.0), (-np.inf, np.inf),
+           (1.0, 2.0), (_UPRIGHT_COS, np.inf), (1.5, np.inf))
+_MARGINS = (0.0, 1e-3, 0.5, 1.0, 1 + _UPRIGHT_COS, 1.5, 10.0, np.inf)
+
+
+def _outcome(function, *args):
+  try:
+    with np.errstate(all='ignore'):
+      return function(*args)
+  except ValueError as error:
+    return error
+
+
+@pytest.mark.parametrize('value_at_margin', [0.0, 1e-6, 0.1, 0.5, 0.9, 0.999, 1.0, -0.1])
+@pytest.mark.parametrize('sigmoid', ['gaussian', 'linear', 'hyperbolic', 'long_tail'])
+def test_scalar_tolerance_equals_dm_control(sigmoid, value_at_margin):
+  for x in _XS:
+    for bounds in _BOUNDS:
+      for margin in _MARGINS:
+        _assert_same_tolerance(x, bounds, margin, sigmoid, value_at_margin)
+
+
+@pytest.mark.parametrize('sigmoid, value_at_margin', [('gaussian', 0.1), ('linear', 0.0)])
+def test_scalar_tolerance_equals_dm_control_far_outside(sigmoid, value_at_margin):
+  # dm_control gives 0 however far out x is; (distance * scale) ** 2 must not overflow.
+  for x in (1e155, -1e155, 1e200, -1e300):
+    for bounds in ((0.0, 0.0), (0.0, np.inf), (-np.inf, 0.0)):
+      for margin in (1e-3, 0.5, 1.0):
+        _assert_same_tolerance(x, bounds, margin, sigmoid, value_at_margin)
+
+
+def _assert_same_tolerance(*args):
+  expected = _outcome(dm_rewards.tolerance, *args)
+  actual = _outcome(rewards.tolerance, *args)
+  if isinstance(expected, ValueError):
+    assert isinstance(actual, ValueError), args
+  elif math.isnan(expected):
+    assert math.isnan(actual), args
+  else:
+    # Not bit for bit: numpy's and libm's exp and log may differ in the last place.
+    assert actual == pytest.approx(expected, rel=1e-12, abs=1e-300), args
+    assert isinstance(actual, float), args
+
+
+@pytest.mark.parametrize('sigmoid, value_at_margin', [('gaussian', 0.1), ('linear', 0.0)])
+def test_scalar_tolerance_still_refuses_bad_arguments(sigmoid, value_at_margin):
+  with pytest.raises(ValueError, match='Lower bound'):
+    rewards.tolerance(0.5, bounds=(1.0, 0.0), margin=1.0, sigmoid=sigmoid,
+                      value_at_margin=value_at_margin)
+  with pytest.raises(ValueError, match='Lower bound'):
+    rewards.tolerance(0.5, bounds=(1.0, 0.0), sigmoid=sigmoid, value_at_margin=value_at_margin)
+  with pytest.raises(ValueError, match='margin'):
+    rewards.tolerance(0.5, bounds=(0.0, 0.0), margin=-1.0, sigmoid=sigmoid,
+                      value_at_margin=value_at_margin)
+  with pytest.raises(ValueError, match='Unknown sigmoid'):
+    rewards.tolerance(0.5, bounds=(0.0, 0.0), margin=1.0, sigmoid='gausian')
+
+
+# ---------------------------------------------------------------------------------------------
+# Rendering through EGL.
+
+_EGL_PACKAGES = 'libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0'
+
+
+@pytest.fixture(scope='module')
+def egl():
+  """Skips (or fails, with LOCOGEN_REQUIRE_EGL=1) when no EGL context can be made."""
+  from dm_control import _render  # pylint: disable=g-import-not-at-top
+  reason = None
+  if _render.BACKEND != 'egl':
+    reason = (f'rendering is not through EGL (MUJOCO_GL={os.environ.get("MUJOCO_GL")!r}; '
+              f'conftest.py turns it off when libEGL is missing); on Debian or Ubuntu, '
+              f'apt-get install {_EGL_PACKAGES}')
+  else:
+    try:
+      _render.Renderer(max_width=64, max_height=64).free()
+    except Exception as error:  # pylint: disable=broad-except
+      reason = (f'no EGL context ({error!r}); on Debian or Ubuntu, apt-get install '
+                f'{_EGL_PACKAGES}')
+  if reason is not None:
+    if os.environ.get('LOCOGEN_REQUIRE_EGL') == '1':
+      pytest.fail(reason)
+    pytest.skip(reason)
+
+
+def _target_pixels(image):
+  """Pixels of the 'target' material (0.6, 0.3, 0.3): red well above green, green close to blue."""
+  red, green, blue = (image[..., i].astype(int) for i in range(3))
+  return (red - np.maximum(green, blue) > 40) & (abs(green - blue) < 20)
+
+
+@pytest.mark.parametrize('camera_id', [0, 'tracking', 'top'])
+def test_rendering_gives_non_blank_images(egl, camera_id):
+  del egl
+  env = _env('goto')
+  env.reset()
+  image = env.physics.render(64, 64, camera_id=camera_id)
+  assert image.shape == (64, 64, 3) and image.dtype == np.uint8
+  assert image.std() > 10
+  assert len(np.unique(image.reshape(-1, 3), axis=0)) > 20
+
+
+def test_top_view_shows_the_goal_where_it_is(egl):
+  del egl
+  env = _env('goto', goal=(4.0, 3.0))
+  env.reset()
+  size = 128
+  image = env.physics.render(size, size, camera_id='top')
+  target = _target_pixels(image)
+  assert target.sum() >= 10
+  # The top camera looks straight down from 24 m (fovy 45): world +x is right, +y is up.
+  metres_to_pixels = (size / 2) / (24 * math.tan(math.radians(45 / 2)))
+  row, column = np.argwhere(target).mean(axis=0)
+  assert column == pytest.approx(size / 2 + 4.0 * metres_to_pixels, abs=4)
+  assert row == pytest.approx(size / 2 - 3.0 * metres_to_pixels, abs=4)
+  # The segmentation agrees: those pixels are the goal's geoms.
+  segmentation = env.physics.render(size, size, camera_id='top', segmentation=True)
+  goal = np.isin(segmentation[..., 0], _goal_geom_ids(env.physics)) & (
+      segmentation[..., 1] == mj.mjtObj.mjOBJ_GEOM)
+  assert (target & goal).sum() >= 0.8 * target.sum()
+  # Moved out of view, the goal's colour is gone.
+  env.physics.set_goal_position((40.0, 40.0))
+  env.physics.forward()
+  assert _target_pixels(env.physics.render(size, size, camera_id='top')).sum() <= 2
+
+
+def test_camera_0_follows_the_ant():
+  # The model says camera 0, the default of dm_control's pixel wrappers, follows the ant.
+  model = _env('goto').physics.model
+  assert model.id2name(0, 'camera') == 'tracking'
+  assert model.cam_mode[0] == mj.mjtCamLight.mjCAMLIGHT_TRACKCOM
