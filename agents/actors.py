@@ -25,20 +25,19 @@ class GaussianActor(core.Actor):
     self._low, self._high = np.asarray(low, np.float32), np.asarray(high, np.float32)
     self._sample = None
     self._extras = None
+    # Training mode (noise injection on, when configured) unless acting deterministically.
+    self._policy.train(not deterministic)
 
   @torch.no_grad()
   def select_action(self, observation):
     flat = networks.flatten_observation(observation, self._keys)
     obs = torch.from_numpy(flat)
     if self._deterministic:
-      self._policy.eval()
       action = self._policy(obs).numpy()
       log_prob = np.zeros(action.shape[:-1], np.float32)
     else:
-      self._policy.train()  # Training mode: noise injection on, when configured.
-      distribution = self._policy.distribution(obs)
-      sample = distribution.sample()
-      action, log_prob = sample.numpy(), distribution.log_prob(sample).sum(-1).numpy()
+      sample, log_prob = self._policy.sample(obs)
+      action, log_prob = sample.numpy(), log_prob.numpy()
     self._sample = action
     self._extras = {'observation': flat, 'log_prob': log_prob}
     return np.clip(action, self._low, self._high)

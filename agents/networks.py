@@ -124,6 +124,18 @@ class GaussianPolicy(nn.Module):
     """Returns the deterministic action (the mean)."""
     return self.mean(self.features(obs))
 
+  def sample(self, obs):
+    """Returns a sampled action and its log-probability, without building a Distribution
+    object (which costs more than the network itself on the acting path)."""
+    mean = self.mean(self.features(obs))
+    log_std = self.log_std.expand_as(mean)
+    noise = torch.randn_like(mean)
+    log_prob = (-0.5 * noise.pow(2) - log_std - _HALF_LOG_TWO_PI).sum(-1)
+    return mean + noise * log_std.exp(), log_prob
+
+
+_HALF_LOG_TWO_PI = 0.5 * float(np.log(2 * np.pi))
+
 
 class ValueNetwork(nn.Module):
   """A state-value function; it reads the policy's normaliser so both see the same inputs."""

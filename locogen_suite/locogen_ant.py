@@ -139,9 +139,11 @@ class Physics(mujoco.Physics):
     goal = mj.mj_name2id(model.ptr, mj.mjtObj.mjOBJ_BODY, 'goal')
     # Walk tasks' models have no goal.
     self._goal_xy = raw.mocap_pos[model.body_mocapid[goal], :2] if goal >= 0 else None
-    # MuJoCo counts (and recovers from) non-finite positions, velocities and accelerations.
-    self._divergence_warnings = [raw.warning[w] for w in (
-        mj.mjtWarning.mjWARN_BADQPOS, mj.mjtWarning.mjWARN_BADQVEL, mj.mjtWarning.mjWARN_BADQACC)]
+    # MuJoCo counts (and recovers from) non-finite positions, velocities and accelerations; this
+    # is a view of those three counters, which are adjacent in mjtWarning.
+    first = int(mj.mjtWarning.mjWARN_BADQPOS)
+    assert int(mj.mjtWarning.mjWARN_BADQACC) == first + 2
+    self._divergence_warnings = raw.warning.number[first:first + 3]
     self._diverged = False
 
   def step(self, nstep=1):
@@ -159,7 +161,7 @@ class Physics(mujoco.Physics):
       self._diverged = True
 
   def _divergence_count(self):
-    return sum(warning.number for warning in self._divergence_warnings)
+    return int(self._divergence_warnings.sum())
 
   def set_clipped_control(self, action):
     """Sets the controls to `action` clipped to the actuators' control range."""

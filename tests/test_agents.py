@@ -278,3 +278,11 @@ def test_load_policy_rejects_other_files(tmp_path):
   checkpointing.save({'format': 'something-else'}, path)
   with pytest.raises(checkpointing.CheckpointError, match='not a locogen policy'):
     agents.load_policy(path)
+
+
+def test_fast_sampling_log_prob_matches_torch_normal():
+  policy = networks.GaussianPolicy(_reach_network())
+  obs = torch.randn(32, 2)
+  action, log_prob = policy.sample(obs)
+  expected = policy.distribution(obs).log_prob(action).sum(-1)
+  torch.testing.assert_close(log_prob, expected)

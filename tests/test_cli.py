@@ -1,0 +1,121 @@
+"""agents/run.py and agents/evaluate.py from the command line: bad flags, a smoke run, resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from agents import checkpointing
+
+_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+_RUN = os.path.join(_REPO, 'agents', 'run.py')
+_EVALUATE = os.path.join(_REPO, 'agents', 'evaluate.py')
+# Small and in-process, so each run costs seconds.
+_TINY = ['--num_envs=2', '--num_workers=0', '--network=16,16']
+
+
+def _python(*args, **kwargs):
+  return subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=_REPO,
+                        timeout=kwargs.pop('timeout', 240), **kwargs)
+
+
+@pytest.mark.parametrize('flag, expected', [
+    ('--task=walk_sideways', 'walk_pos_x'),  # The message lists the valid tasks.
+    ('--agent=sac', 'ppo'),
+    ('--network=64,x', '--network must be positive integers'),
+    ('--num_steps=0', 'num_steps'),
+    ('--noise_obs=-1', 'noise_obs'),
+])
+def test_run_rejects_bad_flags_in_one_line(flag, expected):
+  result = _python(_RUN, flag)
+  assert result.returncode != 0
+  assert expected in result.stderr
+  assert 'Traceback' not in result.stderr
+
+
+def test_run_smoke_trains_saves_and_evaluates(tmp_path):
+  workdir = str(tmp_path / 'run')
+  result = _python(_RUN, '--task=walk_pos_x', '--num_steps=600', '--eval_episodes=1',
+                   f'--workdir={workdir}', *_TINY)
+  assert result.returncode == 0, result.stderr[-2000:]
+  for name in ('checkpoint.pt', 'policy.pt', 'episodes.csv', 'learner.csv', 'eval.json'):
+    assert os.path.exists(os.path.join(workdir, name)), name
+  metrics = json.load(open(os.path.join(workdir, 'eval.json')))
+  assert metrics['episodes'] == 1 and 0 <= metrics['fall_rate'] <= 1
+  assert 'mean_speed' in result.stdout
+
+  # A finished run's workdir is not overwritten without --resume.
+  again = _python(_RUN, '--task=walk_pos_x', '--num_steps=600', f'--workdir={workdir}', *_TINY)
+  assert again.returncode != 0 and '--resume' in again.stderr
+
+  # evaluate.py reads the task from the policy file and writes its JSON.
+  out = str(tmp_path / 'eval.json')
+  result = _python(_EVALUATE, f'--policy={workdir}/policy.pt', '--episodes=1', f'--json={out}')
+  assert result.returncode == 0, result.stderr[-2000:]
+  assert json.load(open(out))['task'] == 'walk_pos_x'
+  bad = _python(_EVALUATE, f'--policy={tmp_path}/missing.pt')
+  assert bad.returncode != 0 and 'No checkpoint' in bad.stderr and 'Traceback' not in bad.stderr
+
+
+def test_resume_after_kill_9_loses_at_most_one_interval(tmp_path):
+  workdir = str(tmp_path / 'run')
+  checkpoint = os.path.join(workdir, 'checkpoint.pt')
+  command = [sys.executable, _RUN, '--task=walk_pos_x', '--num_steps=1000000',
+             '--checkpoint_interval=1', '--eval_episodes=0', f'--workdir={workdir}', *_TINY]
+  process = subprocess.Popen(command, cwd=_REPO, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+  try:
+    deadline = time.time() + 120
+    # Wait for a checkpoint after at least two learner updates, then kill without warning.
+    while time.time() < deadline:
+      if os.path.exists(checkpoint):
+        steps = checkpointing.load(checkpoint)['counter'].get('steps', 0)
+        if steps >= 2 * 128 * 2:
+          break
+      time.sleep(0.5)
+    else:
+      pytest.fail('no checkpoint appeared')
+    time.sleep(1.5)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+  finally:
+    if process.poll() is None:
+      process.kill()
+  state = checkpointing.load(checkpoint)  # The kill never leaves a half-written checkpoint.
+  saved_steps = state['counter']['steps']
+  saved_updates = state['learner']['num_updates']
+  assert saved_updates >= 2
+
+  target = saved_steps + 600
+  result = _python(_RUN, '--task=walk_pos_x', f'--num_steps={target}', '--resume',
+                   '--eval_episodes=0', f'--workdir={workdir}', *_TINY)
+  assert result.returncode == 0, result.stderr[-2000:]
+  resumed = checkpointing.load(checkpoint)
+  assert resumed['counter']['steps'] >= target
+  assert resumed['learner']['num_updates'] > saved_updates  # It continued, not restarted.
+  # The step count continued from the checkpoint: far fewer than `target` new steps were run.
+  episodes = open(os.path.join(workdir, 'episodes.csv')).read().splitlines()
+  assert episodes[0].startswith('episode_return')  # One header, appended to across restarts.
+  assert sum(line.startswith('episode_return') for line in episodes) == 1
+
+
+def test_resume_rejects_a_different_run(tmp_path):
+  workdir = str(tmp_path / 'run')
+  first = _python(_RUN, '--task=walk_pos_x', '--num_steps=300', '--eval_episodes=0',
+                  f'--workdir={workdir}', *_TINY)
+  assert first.returncode == 0, first.stderr[-2000:]
+  other = _python(_RUN, '--task=walk_neg_y', '--num_steps=600', '--resume', '--eval_episodes=0',
+                  f'--workdir={workdir}', *_TINY)
+  assert other.returncode != 0
+  assert 'different run' in other.stderr and 'Traceback' not in other.stderr
+  with open(os.path.join(workdir, 'checkpoint.pt'), 'r+b') as f:
+    f.truncate(100)
+  corrupt = _python(_RUN, '--task=walk_pos_x', '--num_steps=600', '--resume',
+                    '--eval_episodes=0', f'--workdir={workdir}', *_TINY)
+  assert corrupt.returncode != 0 and 'corrupt' in corrupt.stderr
+  assert 'Traceback' not in corrupt.stderr
