@@ -32,10 +32,9 @@ setuptools.setup(
         'plots': ['matplotlib>=3.5'],
         'sb3': ['stable-baselines3>=2.3'],
         'test': ['pytest>=7'],
+        'all': ['torch>=2.1', 'gymnasium>=1.0', 'shimmy[dm-control]>=1.3', 'imageio>=2.20',
+                'imageio-ffmpeg', 'matplotlib>=3.5', 'stable-baselines3>=2.3', 'pytest>=7'],
     },
-    entry_points={
-        # Gymnasium imports this at `import gymnasium`, so gym.make('locogen/AntGoto-v0') needs no
-        # import of ours.
-        'gymnasium.envs': ['locogen = locogen_suite.gym_envs:register_envs'],
-    },
+    # No gymnasium.envs entry point: Gymnasium 1.0 dropped plugin loading. The ids are registered
+    # by importing locogen_suite.gym_envs, e.g. gym.make('locogen_suite.gym_envs:locogen/AntGoto-v0').
 )
