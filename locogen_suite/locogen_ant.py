@@ -128,10 +128,13 @@ class Physics(mujoco.Physics):
     # Views into mjData are made once here (they stay valid for the life of `data`), so the hot
     # path does no lookups by name and no wrapper attribute access.
     model, raw = self.model, self.data.ptr
+    self._model_ptr, self._data_ptr = model.ptr, raw
     torso = model.name2id('torso', 'body')
     self._qpos, self._qvel, self._ctrl = raw.qpos, raw.qvel, raw.ctrl
+    self._qvel_xy = raw.qvel[:2]
     self._ctrl_low, self._ctrl_high = model.actuator_ctrlrange.T.copy()
     self._torso_xpos, self._torso_xmat = raw.xpos[torso], raw.xmat[torso]
+    self._torso_xy, self._torso_z = raw.xpos[torso, :2], raw.xpos[torso, 2:]
     sensor = {name: model.sensor_adr[model.name2id(name, 'sensor')]
               for name in ('torso_velocimeter', 'torso_gyro')}
     self._local_velocity = raw.sensordata[sensor['torso_velocimeter']:][:3]
@@ -139,48 +142,44 @@ class Physics(mujoco.Physics):
     goal = mj.mj_name2id(model.ptr, mj.mjtObj.mjOBJ_BODY, 'goal')
     # Walk tasks' models have no goal.
     self._goal_xy = raw.mocap_pos[model.body_mocapid[goal], :2] if goal >= 0 else None
-    # MuJoCo counts (and recovers from) non-finite positions, velocities and accelerations; this
-    # is a view of those three counters, which are adjacent in mjtWarning.
-    first = int(mj.mjtWarning.mjWARN_BADQPOS)
-    assert int(mj.mjtWarning.mjWARN_BADQACC) == first + 2
-    self._divergence_warnings = raw.warning.number[first:first + 3]
-    self._diverged = False
+    # MuJoCo counts (and recovers from, by resetting) non-finite positions, velocities and
+    # accelerations. mj_resetData zeroes the counters, so any count means a divergence since
+    # the last reset.
+    self._divergence_warnings = [raw.warning[w] for w in (
+        mj.mjtWarning.mjWARN_BADQPOS, mj.mjtWarning.mjWARN_BADQVEL, mj.mjtWarning.mjWARN_BADQACC)]
 
   def step(self, nstep=1):
-    """Advances the physics; a diverged simulation is flagged for the task to end the episode."""
-    warnings_before = self._divergence_count()
-    # mj_step2 + mj_step + mj_step1 keeps mjData in sync with qpos/qvel at the end of the step, as
-    # dm_control's legacy step does, without its per-step copy of every warning counter.
-    mj.mj_step2(self.model.ptr, self.data.ptr)
-    if nstep > 1:
-      mj.mj_step(self.model.ptr, self.data.ptr, nstep - 1)
-    mj.mj_step1(self.model.ptr, self.data.ptr)
-    if self._divergence_count() != warnings_before:
-      # MuJoCo has already reset the diverged state to a finite one; the task ends the episode
-      # and the next reset() starts afresh.
-      self._diverged = True
+    """Advances the physics by `nstep` substeps.
 
-  def _divergence_count(self):
-    return int(self._divergence_warnings.sum())
+    mj_step2 + mj_step + mj_step1 keeps mjData in sync with qpos/qvel at the end, as dm_control's
+    legacy step does, without its per-step copy of every warning counter: divergence is read off
+    the counters by `diverged()` and ends the episode instead of raising.
+    """
+    mj.mj_step2(self._model_ptr, self._data_ptr)
+    if nstep > 1:
+      mj.mj_step(self._model_ptr, self._data_ptr, nstep - 1)
+    mj.mj_step1(self._model_ptr, self._data_ptr)
 
   def set_clipped_control(self, action):
     """Sets the controls to `action` clipped to the actuators' control range."""
-    np.clip(action, self._ctrl_low, self._ctrl_high, out=self._ctrl)
-
-  def reset(self, keyframe_id=None):
-    super().reset(keyframe_id)
-    self._diverged = False
+    np.minimum(np.maximum(action, self._ctrl_low, out=self._ctrl), self._ctrl_high, out=self._ctrl)
 
   def diverged(self):
-    """Returns True if the simulation blew up since the last reset."""
-    return self._diverged
+    """Returns True if the simulation blew up (and MuJoCo reset it) since the last reset."""
+    first, second, third = self._divergence_warnings
+    return bool(first.number or second.number or third.number)
+
+  def velocity_xy(self):
+    """Returns the torso's horizontal world velocity as floats (vx, vy)."""
+    vx, vy = self._qvel_xy.tolist()
+    return vx, vy
 
   def torso_position(self):
     """Returns the torso's world position (x, y, z)."""
     return self._torso_xpos.copy()
 
   def torso_height(self):
-    return self._torso_xpos[2]
+    return float(self._torso_z[0])
 
   def torso_orientation(self):
     """Returns the torso's rotation matrix, flattened: where world +-x/+-y lie for the Ant."""
@@ -208,13 +207,16 @@ class Physics(mujoco.Physics):
     return self._angular_velocity.copy()
 
   def horizontal_speed(self):
-    return math.hypot(self._qvel[0], self._qvel[1])
+    return math.hypot(*self.velocity_xy())
 
   def speed_along(self, heading):
     """Returns the torso's horizontal velocity along `heading` and across it (left positive)."""
-    vx, vy = self._qvel[0], self._qvel[1]
-    c, s = math.cos(heading), math.sin(heading)
-    return vx * c + vy * s, vy * c - vx * s
+    return self.velocity_along(math.cos(heading), math.sin(heading))
+
+  def velocity_along(self, cos, sin):
+    """`speed_along` for a heading given by its cosine and sine."""
+    vx, vy = self.velocity_xy()
+    return vx * cos + vy * sin, vy * cos - vx * sin
 
   def joint_angles(self):
     return self._qpos[_FREEJOINT_QPOS:].copy()
@@ -229,7 +231,7 @@ class Physics(mujoco.Physics):
   def egocentric(self, vector):
     """Rotates a world-plane vector into the torso's yaw frame."""
     # The torso's x-axis projected on the plane, normalised, is the yaw frame's first axis.
-    cx, sx = self._torso_xmat[0], self._torso_xmat[3]
+    cx, sx = float(self._torso_xmat[0]), float(self._torso_xmat[3])
     norm = math.hypot(cx, sx) or 1.0
     cx, sx = cx / norm, sx / norm
     x, y = vector
@@ -247,17 +249,24 @@ class Physics(mujoco.Physics):
     self._goal_xy[:] = xy
 
   def goal_vector(self):
-    """Returns the horizontal vector from the torso to the goal, in the world frame."""
-    return self.goal_position() - self._torso_xpos[:2]
+    """Returns the horizontal vector (x, y) from the torso to the goal, in the world frame."""
+    if self._goal_xy is None:
+      raise ValueError('This model has no goal; use a goto task.')
+    gx, gy = self._goal_xy.tolist()
+    tx, ty = self._torso_xy.tolist()
+    return gx - tx, gy - ty
 
   def goal_distance(self):
     return math.hypot(*self.goal_vector())
 
 
+# 1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down.
+_upright = rewards.make_tolerance(bounds=(_UPRIGHT_COS, float('inf')), margin=1 + _UPRIGHT_COS,
+                                  sigmoid='linear', value_at_margin=0)
+
+
 def _upright_reward(physics):
-  """1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down."""
-  return rewards.tolerance(physics.torso_upright(), bounds=(_UPRIGHT_COS, float('inf')),
-                           sigmoid='linear', margin=1 + _UPRIGHT_COS, value_at_margin=0)
+  return _upright(float(physics.torso_upright()))
 
 
 def _check_finite(name, value):
@@ -284,13 +293,13 @@ class _AntTask(base.Task):
     action = np.asarray(action, dtype=np.float64)
     if action.shape != (_NUM_JOINTS,):
       raise ValueError(f'Action must have shape ({_NUM_JOINTS},), got {action.shape}.')
-    if not np.isfinite(action).all():
+    if not all(map(math.isfinite, action.tolist())):  # 5x faster than numpy for 8 numbers.
       raise ValueError(f'Action contains NaN or inf: {action!r}.')
     physics.set_clipped_control(action)
 
   def get_termination(self, physics):
     """Ends the episode (discount 0) when the Ant falls over or the simulation diverges."""
-    if physics.diverged() or physics.has_fallen():
+    if physics.has_fallen() or physics.diverged():
       return 0.0
     return None
 
@@ -299,7 +308,7 @@ class _AntTask(base.Task):
     obs = collections.OrderedDict()
     obs['joint_angles'] = physics.joint_angles()
     obs['joint_velocities'] = physics.joint_velocities()
-    obs['torso_height'] = np.array([physics.torso_height()])
+    obs['torso_height'] = physics._torso_z.copy()  # pylint: disable=protected-access
     obs['torso_orientation'] = physics.torso_orientation()
     obs['torso_velocity'] = physics.torso_local_velocity()
     obs['torso_angular_velocity'] = physics.torso_angular_velocity()
@@ -339,12 +348,17 @@ class Walk(_AntTask):
       raise ValueError(f'target_speed must be positive, got {target_speed!r}.')
     self._fixed_heading = heading
     self._target_speed = float(target_speed)
+    self._move = rewards.make_tolerance(bounds=(self._target_speed, float('inf')),
+                                        margin=self._target_speed, sigmoid='linear',
+                                        value_at_margin=0)
+    self._straight = rewards.make_tolerance(margin=_DRIFT_MARGIN, value_at_margin=0.1,
+                                            sigmoid='gaussian')
     self._set_heading(0.0 if heading is None else heading)
     super().__init__(random=random)
 
   def _set_heading(self, heading):
     self.heading = float(heading)
-    self._direction = np.array([np.cos(self.heading), np.sin(self.heading)])
+    self._cos, self._sin = math.cos(self.heading), math.sin(self.heading)
 
   def initialize_episode(self, physics):
     if self._fixed_heading is None:
@@ -353,17 +367,14 @@ class Walk(_AntTask):
 
   def command(self, physics):
     """The unit vector of the heading, in the torso's yaw frame."""
-    return physics.egocentric(self._direction)
+    return physics.egocentric((self._cos, self._sin))
 
   def command_velocity(self, physics):
-    return physics.speed_along(self.heading)
+    return physics.velocity_along(self._cos, self._sin)
 
   def get_reward(self, physics):
-    forward, sideways = physics.speed_along(self.heading)
-    move = rewards.tolerance(forward, bounds=(self._target_speed, float('inf')),
-                             margin=self._target_speed, sigmoid='linear', value_at_margin=0)
-    straight = rewards.tolerance(sideways, margin=_DRIFT_MARGIN, value_at_margin=0.1,
-                                 sigmoid='gaussian')
+    forward, sideways = physics.velocity_along(self._cos, self._sin)
+    move, straight = self._move(forward), self._straight(sideways)
     return _upright_reward(physics) * (1 + 4 * move * straight) / 5
 
 
@@ -404,7 +415,16 @@ class Goto(_AntTask):
       raise ValueError(f'goal_radius must be positive, got {goal_radius!r}.')
     self._fixed_goal = goal
     self._goal_distance = (float(low), float(high))
-    self._goal_radius = float(goal_radius)
+    self._goal_radius = radius = float(goal_radius)
+    self._proximity = rewards.make_tolerance(bounds=(0, radius), margin=_PROXIMITY_MARGIN,
+                                             sigmoid='linear', value_at_margin=0)
+    self._approach = rewards.make_tolerance(bounds=(_APPROACH_SPEED, float('inf')),
+                                            margin=_APPROACH_SPEED, sigmoid='linear',
+                                            value_at_margin=0)
+    self._still = rewards.make_tolerance(bounds=(0, _STILL_SPEED), margin=1.0,
+                                         value_at_margin=0.1, sigmoid='gaussian')
+    self._arrived = rewards.make_tolerance(bounds=(0, radius), margin=radius,
+                                           value_at_margin=0.1, sigmoid='gaussian')
     super().__init__(random=random)
 
   def initialize_episode(self, physics):
@@ -431,18 +451,11 @@ class Goto(_AntTask):
     return physics.goal_distance() <= self._goal_radius
 
   def get_reward(self, physics):
-    vector = physics.goal_vector()
-    distance = math.hypot(*vector)
-    vx, vy = physics.torso_velocity()[:2]
-    towards = (vx * vector[0] + vy * vector[1]) / max(distance, 1e-6)
-    radius = self._goal_radius
-    proximity = rewards.tolerance(distance, bounds=(0, radius), margin=_PROXIMITY_MARGIN,
-                                  sigmoid='linear', value_at_margin=0)
-    approach = rewards.tolerance(towards, bounds=(_APPROACH_SPEED, float('inf')),
-                                 margin=_APPROACH_SPEED, sigmoid='linear', value_at_margin=0)
-    still = rewards.tolerance(physics.horizontal_speed(), bounds=(0, _STILL_SPEED), margin=1.0,
-                              value_at_margin=0.1, sigmoid='gaussian')
-    arrived = rewards.tolerance(distance, bounds=(0, radius), margin=radius, value_at_margin=0.1,
-                                sigmoid='gaussian')
-    shaped = proximity + arrived * still + (1 - arrived) * approach
+    gx, gy = physics.goal_vector()
+    distance = math.hypot(gx, gy)
+    vx, vy = physics.velocity_xy()
+    towards = (vx * gx + vy * gy) / max(distance, 1e-6)
+    arrived = self._arrived(distance)
+    shaped = (self._proximity(distance) + arrived * self._still(math.hypot(vx, vy)) +
+              (1 - arrived) * self._approach(towards))
     return _upright_reward(physics) * shaped / 2

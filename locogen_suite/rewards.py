@@ -1,8 +1,9 @@
-"""A scalar fast path for `dm_control.utils.rewards.tolerance`.
+"""Fast scalar versions of `dm_control.utils.rewards.tolerance`.
 
-dm_control's `tolerance` is written for arrays and costs about 20 us per scalar call, which is a
-fifth of a whole Ant control step. This returns the same values (tests compare the two) for the
-sigmoids the locogen tasks use, with plain float arithmetic, and defers to dm_control otherwise.
+dm_control's `tolerance` is written for arrays and costs about 20 us per scalar call, a fifth of a
+whole Ant control step. `make_tolerance` checks its arguments once and returns a plain-float
+function of x with the same values (tests compare the two) for the sigmoids the locogen tasks
+use; other sigmoids defer to dm_control.
 """
 
 import math
@@ -10,27 +11,43 @@ import math
 from dm_control.utils import rewards
 
 
-def tolerance(x, bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_margin=0.1):
-  """Returns 1 when `bounds[0] <= x <= bounds[1]`, falling off outside over `margin`.
+def make_tolerance(bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_margin=0.1):
+  """Returns `x -> tolerance(x, bounds, margin, sigmoid, value_at_margin)` for scalar x.
 
-  Arguments mean what they mean in `dm_control.utils.rewards.tolerance`; `x` must be a scalar.
+  The result is 1 when `bounds[0] <= x <= bounds[1]` and falls off outside over `margin`, as in
+  `dm_control.utils.rewards.tolerance`.
   """
-  fast = ((sigmoid == 'gaussian' and 0 < value_at_margin < 1) or
-          (sigmoid == 'linear' and 0 <= value_at_margin < 1))
-  if not fast or margin < 0:
-    # dm_control raises the right errors for the cases we do not handle.
-    return rewards.tolerance(x, bounds, margin, sigmoid, value_at_margin)
   lower, upper = bounds
   if lower > upper:
     raise ValueError('Lower bound must be <= upper bound.')
-  if lower <= x <= upper:
-    return 1.0
+  if margin < 0:
+    raise ValueError('`margin` must be non-negative.')
   if margin == 0:
-    return 0.0
-  distance = (lower - x if x < lower else x - upper) / margin
-  if sigmoid == 'gaussian':
+    return lambda x: 1.0 if lower <= x <= upper else 0.0
+  if sigmoid == 'gaussian' and 0 < value_at_margin < 1:
+    # The same order of operations as dm_control, so results agree to the last bits or so.
     scale = math.sqrt(-2 * math.log(value_at_margin))
-    scaled = distance * scale
-    return math.exp(-0.5 * scaled * scaled)  # `** 2` would overflow where this gives 0.
-  scaled = distance * (1 - value_at_margin)
-  return 1 - scaled if abs(scaled) < 1 else 0.0
+
+    def gaussian(x):
+      if lower <= x <= upper:
+        return 1.0
+      scaled = (lower - x if x < lower else x - upper) / margin * scale
+      return math.exp(-0.5 * scaled * scaled)  # `** 2` would overflow where this gives 0.
+    return gaussian
+  if sigmoid == 'linear' and 0 <= value_at_margin < 1:
+    scale = 1 - value_at_margin
+
+    def linear(x):
+      if lower <= x <= upper:
+        return 1.0
+      scaled = (lower - x if x < lower else x - upper) / margin * scale
+      return 1 - scaled if scaled < 1 else 0.0
+    return linear
+  # Anything else: dm_control's implementation, which also raises its own errors.
+  rewards.tolerance(0.0, bounds, margin, sigmoid, value_at_margin)
+  return lambda x: float(rewards.tolerance(x, bounds, margin, sigmoid, value_at_margin))
+
+
+def tolerance(x, bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_margin=0.1):
+  """`dm_control.utils.rewards.tolerance` for a scalar x."""
+  return make_tolerance(bounds, margin, sigmoid, value_at_margin)(x)
