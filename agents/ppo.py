@@ -31,7 +31,7 @@ class PPOConfig:
   # keeps the value regression well conditioned.
   reward_scale: float = 0.1
   anneal_learning_rate: bool = True
-  rollout_length: int = 128  # Steps per environment between updates.
+  rollout_length: int = 64  # Steps per environment between updates (x 64 envs: 4096).
 
 
 class PPOLearner(on_policy.OnPolicyLearner):
