@@ -11,6 +11,7 @@ workers keep two cores busy.
 """
 
 import multiprocessing as mp
+import traceback
 
 import dm_env
 import numpy as np
@@ -66,7 +67,11 @@ def _worker(connection, make_environment, indices, info):
       command, argument = connection.recv()
       if command == 'close':
         break
-      connection.send(getattr(group, command)(*argument))
+      try:
+        connection.send((True, getattr(group, command)(*argument)))
+      except Exception as error:  # pylint: disable=broad-except
+        # Sent back and raised in the parent, where the caller can see and handle it.
+        connection.send((False, (error, traceback.format_exc())))
   except (KeyboardInterrupt, EOFError):
     pass
   finally:
@@ -89,9 +94,18 @@ class _RemoteGroup:
 
   def receive(self):
     try:
-      return self._connection.recv()
+      ok, result = self._connection.recv()
     except EOFError:
       raise RuntimeError('An environment worker process died; see its traceback above.') from None
+    if not ok:
+      error, trace = result
+      message = f'{error} (in an environment worker:\n{trace})'
+      try:  # The same type, so callers can catch what the environment raised.
+        raised = type(error)(message)
+      except Exception:  # pylint: disable=broad-except
+        raised = RuntimeError(message)
+      raise raised from error
+    return result
 
   def close(self):
     try:

@@ -1,5 +1,6 @@
 """The agent stack: loop semantics, advantages, learning, checkpoints, noise and policies."""
 
+import functools
 import os
 import pickle
 
@@ -15,6 +16,7 @@ from agents import checkpointing
 from agents import core
 from agents import counting
 from agents import environment_loop
+from agents import environments
 from agents import networks
 from agents import on_policy
 from agents import policies
@@ -286,3 +288,13 @@ def test_fast_sampling_log_prob_matches_torch_normal():
   action, log_prob = policy.sample(obs)
   expected = policy.distribution(obs).log_prob(action).sum(-1)
   torch.testing.assert_close(log_prob, expected)
+
+
+def test_worker_errors_reach_the_caller():
+  factory = functools.partial(environments.make_environment, 'locogen_ant', 'walk_pos_x', {}, 0)
+  with vector_env.BatchedEnvironment(factory, 2, num_workers=1) as env:
+    env.reset()
+    with pytest.raises(ValueError, match='NaN'):
+      env.step(np.full((2, 8), np.nan))
+    env.reset()  # The worker survives the error.
+    assert env.step(np.zeros((2, 8))).reward.shape == (2,)
