@@ -1,0 +1,50 @@
+"""`steer`: a scripted controller over the walking primitives, with no learning.
+
+It walks with the primitive whose heading is closest to the goal's direction, and does nothing
+(zero action) inside the goal radius. It is the reference that shows what learning adds.
+"""
+
+import math
+
+import numpy as np
+
+# The world heading (radians) each primitive task walks along.
+PRIMITIVE_HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': math.pi, 'walk_pos_y': math.pi / 2,
+                      'walk_neg_y': -math.pi / 2}
+
+
+def goal_heading(observation):
+  """The goal's world heading, from the egocentric `command` and the torso's orientation."""
+  orientation = observation['torso_orientation']
+  yaw = math.atan2(orientation[3], orientation[0])
+  x, y = observation['command']
+  return yaw + math.atan2(y, x)
+
+
+def _angle_between(a, b):
+  return abs((a - b + math.pi) % (2 * math.pi) - math.pi)
+
+
+class Steer:
+  """`policy(time_step) -> action` for goto, from primitives `{task name: policy}`."""
+
+  def __init__(self, primitives, goal_radius=0.5, action_size=8):
+    unknown = set(primitives) - set(PRIMITIVE_HEADINGS)
+    if unknown or not primitives:
+      raise ValueError(f'Primitives must be some of {sorted(PRIMITIVE_HEADINGS)}, got '
+                       f'{sorted(primitives)}.')
+    self._primitives = dict(primitives)
+    self._radius = goal_radius
+    self._zero = np.zeros(action_size)
+
+  def choose(self, observation):
+    """The primitive to run now, or None to stand still inside the goal radius."""
+    if math.hypot(*observation['command']) <= self._radius:
+      return None
+    heading = goal_heading(observation)
+    return min(self._primitives,
+               key=lambda name: _angle_between(PRIMITIVE_HEADINGS[name], heading))
+
+  def __call__(self, time_step):
+    name = self.choose(time_step.observation)
+    return self._zero.copy() if name is None else self._primitives[name](time_step)
