@@ -6,7 +6,8 @@ r"""Evaluates a deterministic policy on a locogen task, and optionally records a
 Metrics, averaged over episodes: return; speed along the commanded direction (m/s; for goto,
 towards the goal); sideways drift (mean |speed across the command|, m/s); fall rate (episodes
 ended by a fall). For goto also: success rate (final torso-to-goal distance <= the goal radius),
-mean final distance, and mean time to first reach the goal (over the episodes that reached it).
+mean final distance, reach rate and mean time to first reach the goal (over the episodes that
+reached it), and path efficiency (distance to cover / path walked until first reaching it).
 """
 
 import json
@@ -27,12 +28,44 @@ from agents import policies
 from agents import video as video_lib
 
 
+def goal_metrics(positions, goal_distances, goal_radius, control_timestep):
+  """Goto metrics of one episode from its torso path and distances to the goal.
+
+  Args:
+    positions: [T + 1, 2] torso (x, y), from the first observation to the last.
+    goal_distances: [T + 1] torso-to-goal distance at the same times.
+    goal_radius: Success radius.
+    control_timestep: Seconds per step.
+
+  Returns:
+    success (final distance within the radius), final_distance, time_to_reach (seconds to the
+    first time within the radius, None if never), path_efficiency (how much closer to the goal
+    the ant got, divided by the length of the path it walked, both until it first reached the
+    goal or else until the end: 1 for a straight line, 0 for no progress).
+  """
+  positions, goal_distances = np.asarray(positions), np.asarray(goal_distances)
+  reached = np.flatnonzero(goal_distances <= goal_radius)
+  end = reached[0] if reached.size else len(positions) - 1
+  path_length = float(np.linalg.norm(np.diff(positions[:end + 1], axis=0), axis=1).sum())
+  progress = float(goal_distances[0] - goal_distances[end])
+  if path_length > 0:
+    efficiency = min(1.0, max(0.0, progress / path_length))
+  else:  # It did not move: perfect if it started at the goal.
+    efficiency = 1.0 if reached.size else 0.0
+  return {'success': bool(goal_distances[-1] <= goal_radius),
+          'final_distance': float(goal_distances[-1]),
+          'time_to_reach': float(reached[0] * control_timestep) if reached.size else None,
+          'path_efficiency': efficiency}
+
+
 def run_episode(policy, env, recorder=None):
   """Runs one episode; returns its per-step trace and summary."""
   timestep = env.reset()
   physics, task = env.physics, env.task
-  total, speeds, drifts, positions, distances = 0.0, [], [], [physics.torso_position()[:2]], []
   has_goal = hasattr(task, 'success')
+  total, speeds, drifts = 0.0, [], []
+  positions = [physics.torso_position()[:2]]
+  distances = [physics.goal_distance()] if has_goal else []
   if recorder is not None:
     recorder.add(physics)
   while not timestep.last():
@@ -51,11 +84,7 @@ def run_episode(policy, env, recorder=None):
             'diverged': bool(physics.diverged()), 'steps': len(speeds),
             'path': np.array(positions)}
   if has_goal:
-    radius = task._goal_radius  # pylint: disable=protected-access
-    reached = np.flatnonzero(np.array(distances) <= radius)
-    result.update(final_distance=distances[-1], success=bool(task.success(physics)),
-                  time_to_reach=(float((reached[0] + 1) * env.control_timestep())
-                                 if reached.size else None))
+    result.update(goal_metrics(positions, distances, task.goal_radius, env.control_timestep()))
   return result
 
 
@@ -72,7 +101,8 @@ def summarize(results):
     metrics.update(success_rate=float(np.mean([r['success'] for r in results])),
                    mean_final_distance=float(np.mean([r['final_distance'] for r in results])),
                    reach_rate=len(times) / len(results),
-                   mean_time_to_reach=float(np.mean(times)) if times else None)
+                   mean_time_to_reach=float(np.mean(times)) if times else None,
+                   mean_path_efficiency=float(np.mean([r['path_efficiency'] for r in results])))
   return metrics
 
 

@@ -437,6 +437,10 @@ class Goto(_AntTask):
     physics.set_goal_position(goal)
     super().initialize_episode(physics)
 
+  @property
+  def goal_radius(self):
+    return self._goal_radius
+
   def command(self, physics):
     """The vector from the torso to the goal, in the torso's yaw frame."""
     return physics.egocentric(physics.goal_vector())
