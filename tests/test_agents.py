@@ -218,6 +218,7 @@ class _Exploit:
     return (os.system, ('touch /tmp/locogen_pwned',))
 
 
+@pytest.mark.filterwarnings('ignore:Detected pickle protocol')
 def test_checkpoints_are_never_unpickled(tmp_path):
   path = str(tmp_path / 'evil.pt')
   torch.save({'x': _Exploit()}, path, pickle_protocol=pickle.HIGHEST_PROTOCOL)
