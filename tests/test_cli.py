@@ -119,3 +119,21 @@ def test_resume_rejects_a_different_run(tmp_path):
                     '--eval_episodes=0', f'--workdir={workdir}', *_TINY)
   assert corrupt.returncode != 0 and 'corrupt' in corrupt.stderr
   assert 'Traceback' not in corrupt.stderr
+
+
+def test_view_without_a_display_says_so_in_one_line(tmp_path):
+  from agents import networks  # pylint: disable=g-import-not-at-top
+  from agents import policies  # pylint: disable=g-import-not-at-top
+  import locogen_suite  # pylint: disable=g-import-not-at-top
+  spec = locogen_suite.load('locogen_ant', 'goto').observation_spec()
+  keys = tuple(spec)
+  config = networks.NetworkConfig(keys, networks.observation_size(spec, keys), 8, (8,))
+  path = str(tmp_path / 'policy.pt')
+  policies.save_policy(path, networks.GaussianPolicy(config), {'task': 'goto'})
+  env = {k: v for k, v in os.environ.items() if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
+  result = _python(os.path.join(_REPO, 'agents', 'view.py'), f'--policy={path}', env=env)
+  assert result.returncode == 1
+  assert 'needs a display' in result.stderr and 'Traceback' not in result.stderr
+  missing = _python(os.path.join(_REPO, 'agents', 'view.py'), f'--policy={tmp_path}/none.pt',
+                    env=env)
+  assert missing.returncode == 1 and 'No checkpoint' in missing.stderr

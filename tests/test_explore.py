@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from locogen_suite import explore
+from locogen_suite import display
 
 
 def _explore(*args, display=None):
@@ -55,5 +55,5 @@ def test_unknown_task_lists_valid_tasks():
 def test_require_display_raises_without_display(monkeypatch):
   monkeypatch.delenv('DISPLAY', raising=False)
   monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
-  with pytest.raises(explore.NoDisplayError, match='xvfb-run -a python -m agents.view'):
-    explore.require_display('python -m agents.view')
+  with pytest.raises(display.NoDisplayError, match='xvfb-run -a python -m agents.view'):
+    display.require_display('python -m agents.view')
