@@ -47,6 +47,8 @@ class TrainConfig:
   checkpoint_interval: float = 60.0  # Seconds; a kill -9 loses at most this much training.
   eval_episodes: int = 20
   task_kwargs: dict = dataclasses.field(default_factory=dict)
+  # Overrides of the learner's config (PPOConfig or ReinforceConfig), e.g. {'num_epochs': 10}.
+  learner_overrides: dict = dataclasses.field(default_factory=dict)
 
 
 # What each agent uses unless told otherwise; REINFORCE's is the original study's.
@@ -54,6 +56,26 @@ PRESETS = {
     'ppo': dict(hidden=(128, 128), activation='tanh'),
     'reinforce': dict(hidden=(32, 32, 32), activation='relu'),
 }
+
+
+def override(learner_config, overrides):
+  """Returns `learner_config` with fields replaced by `overrides` (name -> value or string)."""
+  fields = {f.name: f for f in dataclasses.fields(learner_config)}
+  values = {}
+  for name, value in overrides.items():
+    if name not in fields:
+      raise ValueError(f'Unknown {type(learner_config).__name__} field {name!r}; valid fields: '
+                       f'{sorted(fields)}.')
+    kind = type(getattr(learner_config, name))
+    try:
+      if kind is bool and isinstance(value, str):
+        if value.lower() not in ('true', 'false', '1', '0'):
+          raise ValueError(value)
+        value = value.lower() in ('true', '1')
+      values[name] = kind(value)
+    except ValueError:
+      raise ValueError(f'{name} must be a {kind.__name__}, got {value!r}.') from None
+  return dataclasses.replace(learner_config, **values)
 
 
 def _resolved(config):
@@ -67,6 +89,8 @@ def train(config, progress=True):
   if config.agent not in AGENTS:
     raise ValueError(f'Unknown agent {config.agent!r}; valid agents: {list(AGENTS)}.')
   config = _resolved(config)
+  learner_config = override(ppo.PPOConfig() if config.agent == 'ppo' else
+                            reinforce.ReinforceConfig(), config.learner_overrides)
   workdir = config.workdir or os.path.join('runs', f'{config.task}_{config.agent}_s{config.seed}')
   checkpoint_path = os.path.join(workdir, CHECKPOINT)
   if os.path.exists(checkpoint_path) and not config.resume:
@@ -80,12 +104,12 @@ def train(config, progress=True):
   env = vector_env.BatchedEnvironment(factory, config.num_envs, config.num_workers,
                                       info=environments.command_velocity)
   try:
-    return _train(config, env, workdir, checkpoint_path, progress)
+    return _train(config, learner_config, env, workdir, checkpoint_path, progress)
   finally:
     env.close()
 
 
-def _train(config, env, workdir, checkpoint_path, progress):
+def _train(config, learner_config, env, workdir, checkpoint_path, progress):
   spec = env.observation_spec()
   keys = environments.default_observation_keys(config.task, spec)
   network_config = networks.NetworkConfig(
@@ -94,13 +118,11 @@ def _train(config, env, workdir, checkpoint_path, progress):
       noise_obs=config.noise_obs, noise_hidden=config.noise_hidden)
 
   if config.agent == 'ppo':
-    learner_config = ppo.PPOConfig()
     adder = adders.RolloutAdder(learner_config.rollout_length)
     total_updates = config.num_steps // (learner_config.rollout_length * config.num_envs)
     learner = ppo.PPOLearner(network_config, adder, learner_config, seed=config.seed,
                              total_updates=max(1, total_updates))
   else:
-    learner_config = reinforce.ReinforceConfig()
     adder = adders.RolloutAdder(max(1, learner_config.batch_size // config.num_envs))
     learner = reinforce.ReinforceLearner(network_config, adder, learner_config,
                                          seed=config.seed)

@@ -52,8 +52,15 @@ flags.DEFINE_list('network', None, 'Hidden layer sizes, e.g. 64,64; default: the
 flags.DEFINE_enum('activation', None, ['tanh', 'relu', 'elu'], 'Hidden activation.')
 flags.DEFINE_float('checkpoint_interval', _DEFAULTS.checkpoint_interval,
                    'Seconds between checkpoints.', lower_bound=1.0)
+flags.DEFINE_list('learner', [], 'Overrides of the learner config, e.g. '
+                  'learning_rate=1e-3,num_epochs=10 (fields of PPOConfig / ReinforceConfig).')
 flags.DEFINE_integer('eval_episodes', _DEFAULTS.eval_episodes,
                      'Deterministic evaluation episodes at the end (0 to skip).', lower_bound=0)
+
+
+@flags.validator('learner', message='--learner takes name=value pairs, e.g. num_epochs=10.')
+def _check_learner(value):
+  return all(item.count('=') == 1 and item.split('=')[0] for item in value)
 
 
 @flags.validator('network', message='--network must be positive integers, e.g. 64,64.')
@@ -73,7 +80,8 @@ def main(argv):
       num_workers=FLAGS.num_workers, seed=FLAGS.seed, workdir=workdir, resume=FLAGS.resume,
       noise_obs=FLAGS.noise_obs, noise_hidden=FLAGS.noise_hidden,
       hidden=tuple(int(v) for v in FLAGS.network) if FLAGS.network else None,
-      activation=FLAGS.activation, checkpoint_interval=FLAGS.checkpoint_interval)
+      activation=FLAGS.activation, checkpoint_interval=FLAGS.checkpoint_interval,
+      learner_overrides=dict(item.split('=') for item in FLAGS.learner))
   try:
     policy_path = experiment.train(config)
   except (ValueError, checkpointing.CheckpointError) as e:

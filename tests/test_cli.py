@@ -137,3 +137,14 @@ def test_view_without_a_display_says_so_in_one_line(tmp_path):
   missing = _python(os.path.join(_REPO, 'agents', 'view.py'), f'--policy={tmp_path}/none.pt',
                     env=env)
   assert missing.returncode == 1 and 'No checkpoint' in missing.stderr
+
+
+@pytest.mark.parametrize('flag, expected', [
+    ('--learner=num_epochs', 'name=value'),
+    ('--learner=epochs=3', "valid fields: ['anneal_learning_rate'"),
+    ('--learner=num_epochs=many', 'num_epochs must be a int'),
+])
+def test_run_rejects_bad_learner_overrides(flag, expected, tmp_path):
+  result = _python(_RUN, flag, '--num_steps=10', f'--workdir={tmp_path}', *_TINY)
+  assert result.returncode != 0
+  assert expected in result.stderr and 'Traceback' not in result.stderr
