@@ -2,11 +2,12 @@
 
 import os
 import pickle
-import tempfile
 import time
 import zipfile
 
 import torch
+
+from agents import files
 
 
 class CheckpointError(ValueError):
@@ -14,24 +15,9 @@ class CheckpointError(ValueError):
 
 
 def save(state, path):
-  """Writes `state` (tensors, dicts, lists, numbers, strings) to `path` atomically.
-
-  The bytes go to a temporary file in the same folder, which is flushed to disk and renamed over
-  `path`: a reader, or a run killed mid-write, sees either the old file or the new one.
-  """
-  folder = os.path.dirname(os.path.abspath(path))
-  os.makedirs(folder, exist_ok=True)
-  handle, temporary = tempfile.mkstemp(dir=folder, prefix='.tmp-', suffix='.pt')
-  try:
-    with os.fdopen(handle, 'wb') as f:
-      torch.save(state, f)
-      f.flush()
-      os.fsync(f.fileno())
-    os.replace(temporary, path)
-  except BaseException:
-    if os.path.exists(temporary):
-      os.remove(temporary)
-    raise
+  """Writes `state` (tensors, dicts, lists, numbers, strings) to `path` atomically."""
+  with files.atomic_path(path) as temporary:
+    torch.save(state, temporary)
 
 
 def load(path):

@@ -24,6 +24,7 @@ import numpy as np
 
 import locogen_suite
 from agents import checkpointing
+from agents import files
 from agents import policies
 from agents import video as video_lib
 
@@ -142,7 +143,7 @@ def main(argv):
   metrics.update(task=task, task_kwargs=task_kwargs, seed=FLAGS.seed, policy=FLAGS.policy)
   print(json.dumps(metrics, indent=2))
   if FLAGS.json:
-    video_lib.write_text_atomic(FLAGS.json, json.dumps(metrics, indent=2) + '\n')
+    files.write_text(FLAGS.json, json.dumps(metrics, indent=2) + '\n')
 
 
 if __name__ == '__main__':

@@ -24,8 +24,8 @@ import locogen_suite
 from agents import checkpointing
 from agents import evaluate
 from agents import experiment
+from agents import files
 from agents import policies
-from agents import video
 
 _TASKS = sorted({task for _, task in locogen_suite.ALL_TASKS})
 _DEFAULTS = experiment.TrainConfig()
@@ -92,7 +92,7 @@ def main(argv):
   if FLAGS.eval_episodes:
     metrics, _ = evaluate.evaluate(policies.load_policy(policy_path), FLAGS.task,
                                    episodes=FLAGS.eval_episodes, seed=FLAGS.seed + 1000)
-    video.write_text_atomic(os.path.join(workdir, 'eval.json'), json.dumps(metrics, indent=2))
+    files.write_text(os.path.join(workdir, 'eval.json'), json.dumps(metrics, indent=2))
     print('evaluation (deterministic, %d episodes):' % FLAGS.eval_episodes)
     for key, value in metrics.items():
       print(f'  {key:>20}: {value:.3f}' if isinstance(value, float) else f'  {key:>20}: {value}')

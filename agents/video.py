@@ -1,17 +1,6 @@
-"""Headless video recording of episodes, and atomic writes of small files."""
+"""Headless video recording of episodes."""
 
-import os
-import tempfile
-
-
-def write_text_atomic(path, text):
-  """Writes `text` to `path` through a temporary file and a rename."""
-  folder = os.path.dirname(os.path.abspath(path))
-  os.makedirs(folder, exist_ok=True)
-  handle, temporary = tempfile.mkstemp(dir=folder, prefix='.tmp-')
-  with os.fdopen(handle, 'w') as f:
-    f.write(text)
-  os.replace(temporary, path)
+from agents import files
 
 
 class Recorder:
@@ -29,14 +18,5 @@ class Recorder:
       import imageio.v2 as imageio  # pylint: disable=g-import-not-at-top
     except ImportError as e:
       raise ImportError('Writing videos needs imageio: pip install "locogen[video]".') from e
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    suffix = os.path.splitext(path)[1]
-    handle, temporary = tempfile.mkstemp(dir=folder, prefix='.tmp-', suffix=suffix)
-    os.close(handle)
-    try:
+    with files.atomic_path(path) as temporary:
       imageio.mimwrite(temporary, self.frames, fps=fps)
-      os.replace(temporary, path)
-    finally:
-      if os.path.exists(temporary):
-        os.remove(temporary)
