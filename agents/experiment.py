@@ -34,7 +34,7 @@ class TrainConfig:
   task: str = 'walk_pos_x'
   domain: str = 'locogen_ant'
   agent: str = 'ppo'
-  num_steps: int = 7_000_000
+  num_steps: int = 6_000_000
   num_envs: int = 64
   num_workers: int = 2
   seed: int = 0
