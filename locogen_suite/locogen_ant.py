@@ -132,7 +132,7 @@ class Physics(mujoco.Physics):
     torso = model.name2id('torso', 'body')
     self._qpos, self._qvel, self._ctrl = raw.qpos, raw.qvel, raw.ctrl
     self._qvel_xy = raw.qvel[:2]
-    self._ctrl_low, self._ctrl_high = model.actuator_ctrlrange.T.copy()
+    self._ctrl_low, self._ctrl_high = model.actuator_ctrlrange.T.tolist()
     self._torso_xpos, self._torso_xmat = raw.xpos[torso], raw.xmat[torso]
     self._torso_xy, self._torso_z = raw.xpos[torso, :2], raw.xpos[torso, 2:]
     sensor = {name: model.sensor_adr[model.name2id(name, 'sensor')]
@@ -161,8 +161,10 @@ class Physics(mujoco.Physics):
     mj.mj_step1(self._model_ptr, self._data_ptr)
 
   def set_clipped_control(self, action):
-    """Sets the controls to `action` clipped to the actuators' control range."""
-    np.minimum(np.maximum(action, self._ctrl_low, out=self._ctrl), self._ctrl_high, out=self._ctrl)
+    """Sets the controls to `action` (a sequence of floats) clipped to the control range."""
+    # Plain float comparisons: for 8 numbers, 3x cheaper than np.clip.
+    self._ctrl[:] = [low if x < low else high if x > high else x
+                     for x, low, high in zip(action, self._ctrl_low, self._ctrl_high)]
 
   def diverged(self):
     """Returns True if the simulation blew up (and MuJoCo reset it) since the last reset."""
@@ -293,9 +295,10 @@ class _AntTask(base.Task):
     action = np.asarray(action, dtype=np.float64)
     if action.shape != (_NUM_JOINTS,):
       raise ValueError(f'Action must have shape ({_NUM_JOINTS},), got {action.shape}.')
-    if not all(map(math.isfinite, action.tolist())):  # 5x faster than numpy for 8 numbers.
+    values = action.tolist()
+    if not all(map(math.isfinite, values)):  # 5x faster than numpy for 8 numbers.
       raise ValueError(f'Action contains NaN or inf: {action!r}.')
-    physics.set_clipped_control(action)
+    physics.set_clipped_control(values)
 
   def get_termination(self, physics):
     """Ends the episode (discount 0) when the Ant falls over or the simulation diverges."""
