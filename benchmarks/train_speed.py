@@ -24,7 +24,7 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 import numpy as np
 
-from agents import video
+from agents import files
 
 flags.DEFINE_string('task', 'walk_pos_x', 'locogen_ant task.')
 flags.DEFINE_integer('num_steps', 1_000_000, 'Environment steps for each learner.')
@@ -133,7 +133,7 @@ def main(argv):
   print(f'throughput ratio (ours / sb3): {results["throughput_ratio"]:.2f}x')
   _plot({'locogen PPO': ours_curve, 'SB3 PPO (MlpPolicy)': sb3_curve},
         os.path.join(FLAGS.out, 'train_speed.png'))
-  video.write_text_atomic(os.path.join(FLAGS.out, 'train_speed.json'),
+  files.write_text(os.path.join(FLAGS.out, 'train_speed.json'),
                           json.dumps(results, indent=2) + '\n')
 
 
