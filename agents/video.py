@@ -18,5 +18,8 @@ class Recorder:
       import imageio.v2 as imageio  # pylint: disable=g-import-not-at-top
     except ImportError as e:
       raise ImportError('Writing videos needs imageio: pip install "locogen[video]".') from e
+    # GIFs are timed per frame in milliseconds; video formats take frames per second.
+    timing = ({'duration': 1000 / fps, 'loop': 0} if path.lower().endswith('.gif') else
+              {'fps': fps})
     with files.atomic_path(path) as temporary:
-      imageio.mimwrite(temporary, self.frames, fps=fps)
+      imageio.mimwrite(temporary, self.frames, **timing)
