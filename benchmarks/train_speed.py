@@ -101,7 +101,7 @@ def _plot(curves, path):
     smooth = np.convolve(speeds, np.ones(window) / window, mode='valid')
     axis.plot(steps[window - 1:], smooth, label=label)
   axis.set_xlabel('environment steps')
-  axis.set_ylabel(f'episode mean speed along the command (m/s)')
+  axis.set_ylabel('episode mean speed along the command (m/s)')
   axis.set_title(f'locogen_ant:{FLAGS.task}')
   axis.grid(alpha=0.3)
   axis.legend()

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents import evaluate
 
 
