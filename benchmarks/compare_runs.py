@@ -11,11 +11,14 @@ time the run had taken to get there (from learner.csv). One plot shows the speed
 import csv
 import os
 import sys
-import tempfile
 
-from absl import app
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 import numpy as np
+
+from agents import files
 
 flags.DEFINE_list('runs', None, 'Run folders (each with episodes.csv).', required=True)
 flags.DEFINE_list('labels', None, 'A label per run; default: the folder names.')
@@ -69,11 +72,8 @@ def main(argv):
     axis.grid(alpha=0.3)
     axis.legend()
     figure.tight_layout()
-    folder = os.path.dirname(os.path.abspath(FLAGS.plot))
-    handle, temporary = tempfile.mkstemp(dir=folder, suffix='.png')
-    os.close(handle)
-    figure.savefig(temporary, dpi=120)
-    os.replace(temporary, FLAGS.plot)
+    with files.atomic_path(FLAGS.plot) as temporary:
+      figure.savefig(temporary, dpi=120)
 
 
 if __name__ == '__main__':

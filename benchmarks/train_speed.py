@@ -106,10 +106,8 @@ def _plot(curves, path):
   axis.grid(alpha=0.3)
   axis.legend()
   figure.tight_layout()
-  handle, temporary = tempfile.mkstemp(dir=os.path.dirname(path), suffix='.png')
-  os.close(handle)
-  figure.savefig(temporary, dpi=120)
-  os.replace(temporary, path)
+  with files.atomic_path(path) as temporary:
+    figure.savefig(temporary, dpi=120)
 
 
 def main(argv):
