@@ -181,7 +181,8 @@ class Physics(mujoco.Physics):
     return self._torso_xpos.copy()
 
   def torso_height(self):
-    return float(self._torso_z[0])
+    """Returns the torso's height as a 1-element array (a copy)."""
+    return self._torso_z.copy()
 
   def torso_orientation(self):
     """Returns the torso's rotation matrix, flattened: where world +-x/+-y lie for the Ant."""
@@ -311,7 +312,7 @@ class _AntTask(base.Task):
     obs = collections.OrderedDict()
     obs['joint_angles'] = physics.joint_angles()
     obs['joint_velocities'] = physics.joint_velocities()
-    obs['torso_height'] = physics._torso_z.copy()  # pylint: disable=protected-access
+    obs['torso_height'] = physics.torso_height()
     obs['torso_orientation'] = physics.torso_orientation()
     obs['torso_velocity'] = physics.torso_local_velocity()
     obs['torso_angular_velocity'] = physics.torso_angular_velocity()
