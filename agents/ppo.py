@@ -18,12 +18,14 @@ from agents import on_policy
 @dataclasses.dataclass
 class PPOConfig:
   """PPO's hyperparameters; the defaults train the locogen Ant primitives."""
-  learning_rate: float = 3e-4
+  # Measured at equal steps (benchmarks/README.md): 4 minibatches at 5e-4 reached 2.05 m/s after
+  # 2.5M steps, against 1.41 m/s for 8 minibatches at 3e-4, and ran 20% faster.
+  learning_rate: float = 5e-4
   discount: float = 0.99
   gae_lambda: float = 0.95
   clip_epsilon: float = 0.2
   num_epochs: int = 10  # Measured: 1.77 m/s after 2M steps, against 1.09 with 6 epochs.
-  num_minibatches: int = 8
+  num_minibatches: int = 4
   value_cost: float = 0.5
   entropy_cost: float = 0.0
   max_grad_norm: float = 0.5
