@@ -3,7 +3,10 @@
 It knows only an `Actor` and a dm_env environment. A plain environment is treated as a batch of
 one; a `BatchedEnvironment` steps many at once. Episode return, length and (when the environment
 reports it in `info['speed']`) the mean speed along the command are logged at every episode end,
-with steps/s, through the injected logger; totals go to the injected counter.
+with steps/s, through the injected logger; totals go to the injected counter. An environment
+whose one step spans several control steps (a selector's) reports them in
+`info['control_steps']` and a mean reward per control step; returns, steps and episode lengths
+are then counted in control steps.
 """
 
 import time
@@ -71,11 +74,13 @@ class EnvironmentLoop:
         self._actor.update()
 
       moved = timestep.step_type != dm_env.StepType.FIRST
-      self._returns += np.where(moved, timestep.reward, 0.0)
-      self._lengths += moved
-      if 'speed' in self._environment.info:
-        self._speeds += np.where(moved, self._environment.info['speed'], 0.0)
-      new_steps = int(moved.sum())
+      info = self._environment.info
+      control_steps = np.where(moved, info.get('control_steps', 1), 0)
+      self._returns += np.where(moved, timestep.reward, 0.0) * control_steps
+      self._lengths += control_steps
+      if 'speed' in info:
+        self._speeds += np.where(moved, info['speed'], 0.0) * control_steps
+      new_steps = int(control_steps.sum())
       steps += new_steps
       counts = self._counter.increment(steps=new_steps)
 

@@ -23,3 +23,15 @@ def default_observation_keys(task, observation_spec):
   if task.startswith('walk_'):
     keys = tuple(k for k in keys if k != 'command')
   return keys
+
+
+def make_selector_environment(domain, task, task_kwargs, seed, primitives, act_every, index):
+  """Environment `index` wrapped so that its action selects and scales one of `primitives`."""
+  from agents import primitives as primitives_lib  # pylint: disable=g-import-not-at-top
+  return primitives_lib.SelectorEnvironment(
+      make_environment(domain, task, task_kwargs, seed, index), primitives, act_every)
+
+
+def selector_info(environment):
+  """`command_velocity`, and the control steps the last selector action took."""
+  return dict(command_velocity(environment), control_steps=environment.control_steps)

@@ -54,13 +54,17 @@ def goal_metrics(positions, goal_distances, goal_radius, control_timestep):
   else:  # It did not move: perfect if it started at the goal.
     efficiency = 1.0 if reached.size else 0.0
   return {'success': bool(goal_distances[-1] <= goal_radius),
+          'start_distance': float(goal_distances[0]),
           'final_distance': float(goal_distances[-1]),
           'time_to_reach': float(reached[0] * control_timestep) if reached.size else None,
           'path_efficiency': efficiency}
 
 
-def run_episode(policy, env, recorder=None):
-  """Runs one episode; returns its per-step trace and summary."""
+def run_episode(policy, env, recorder=None, before_step=None):
+  """Runs one episode; returns its per-step trace and summary.
+
+  `before_step(env, step_index)`, when given, runs before every step: it may move the goal.
+  """
   timestep = env.reset()
   physics, task = env.physics, env.task
   has_goal = hasattr(task, 'success')
@@ -70,6 +74,11 @@ def run_episode(policy, env, recorder=None):
   if recorder is not None:
     recorder.add(physics)
   while not timestep.last():
+    if before_step is not None:
+      before_step(env, len(speeds))
+      if has_goal:
+        distances[-1] = physics.goal_distance()
+      timestep = timestep._replace(observation=env.task.get_observation(physics))
     timestep = env.step(policy(timestep))
     total += timestep.reward
     along, across = task.command_velocity(physics)
@@ -85,6 +94,7 @@ def run_episode(policy, env, recorder=None):
             'diverged': bool(physics.diverged()), 'steps': len(speeds),
             'path': np.array(positions)}
   if has_goal:
+    result['distances'] = np.array(distances)
     result.update(goal_metrics(positions, distances, task.goal_radius, env.control_timestep()))
   return result
 

@@ -36,7 +36,7 @@ class OnPolicyLearner(core.Learner):
                reward_scale=1.0, total_updates=None):
     torch.manual_seed(seed)
     self.network_config = network_config
-    self.policy = networks.GaussianPolicy(network_config)
+    self.policy = networks.make_policy(network_config)
     self.value = networks.ValueNetwork(network_config, self.policy.normalizer)
     self.optimizer = torch.optim.Adam(
         list(self.policy.parameters()) + list(self.value.parameters()), lr=learning_rate, eps=1e-5)

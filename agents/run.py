@@ -3,7 +3,10 @@ r"""Trains a locogen policy.
   python agents/run.py --task=walk_neg_y [--agent=ppo|reinforce] [--num_steps=N] [--num_envs=K]
       [--seed=S] [--workdir=DIR] [--resume] [--noise_obs=SIGMA] [--noise_hidden=SIGMA]
       [--network=256,256]
+  python agents/run.py --task=goto --agent=selector|flat|steer|block_alternate
+      [--primitives=agents/pretrained] [--act_every=3]
 
+Steps are always control steps of the environment, so budgets compare across agents.
 The run writes checkpoint.pt (every --checkpoint_interval seconds and at the end), policy.pt,
 episodes.csv, learner.csv and eval.json to its workdir (default runs/TASK_AGENT_sSEED), and ends
 with a deterministic evaluation. After a kill, the same command with --resume continues.
@@ -32,7 +35,13 @@ _DEFAULTS = experiment.TrainConfig()
 
 flags.DEFINE_enum('task', _DEFAULTS.task, _TASKS, 'Task to train on.')
 flags.DEFINE_enum('agent', _DEFAULTS.agent, experiment.AGENTS,
-                  'Learner: ppo, or reinforce (the original study\'s preset).')
+                  'ppo; reinforce (the original study\'s preset); and for goto or walk: flat (ppo '
+                  'from scratch), selector (a policy over the primitives), steer (scripted, no '
+                  'training) or block_alternate (Approach 3 of the study).')
+flags.DEFINE_string('primitives', _DEFAULTS.primitives,
+                    'Folder of the primitive policies walk_pos_x.pt ... walk_neg_y.pt.')
+flags.DEFINE_integer('act_every', _DEFAULTS.act_every,
+                     'Control steps each selector choice is held for.', lower_bound=1)
 flags.DEFINE_integer('num_steps', _DEFAULTS.num_steps, 'Environment steps to train for.',
                      lower_bound=1)
 flags.DEFINE_integer('num_envs', _DEFAULTS.num_envs, 'Environments stepped together.',
@@ -81,6 +90,7 @@ def main(argv):
       noise_obs=FLAGS.noise_obs, noise_hidden=FLAGS.noise_hidden,
       hidden=tuple(int(v) for v in FLAGS.network) if FLAGS.network else None,
       activation=FLAGS.activation, checkpoint_interval=FLAGS.checkpoint_interval,
+      primitives=FLAGS.primitives, act_every=FLAGS.act_every,
       learner_overrides=dict(item.split('=') for item in FLAGS.learner))
   try:
     policy_path = experiment.train(config)

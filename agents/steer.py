@@ -8,9 +8,7 @@ import math
 
 import numpy as np
 
-# The world heading (radians) each primitive task walks along.
-PRIMITIVE_HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': math.pi, 'walk_pos_y': math.pi / 2,
-                      'walk_neg_y': -math.pi / 2}
+from agents.primitives import PRIMITIVE_HEADINGS
 
 
 def goal_heading(observation):
@@ -28,7 +26,7 @@ def _angle_between(a, b):
 class Steer:
   """`policy(time_step) -> action` for goto, from primitives `{task name: policy}`."""
 
-  def __init__(self, primitives, goal_radius=0.5, action_size=8):
+  def __init__(self, primitives, goal_radius=0.5, action_size=8, metadata=None):
     unknown = set(primitives) - set(PRIMITIVE_HEADINGS)
     if unknown or not primitives:
       raise ValueError(f'Primitives must be some of {sorted(PRIMITIVE_HEADINGS)}, got '
@@ -36,6 +34,7 @@ class Steer:
     self._primitives = dict(primitives)
     self._radius = goal_radius
     self._zero = np.zeros(action_size)
+    self.metadata = dict(metadata or {})
 
   def choose(self, observation):
     """The primitive to run now, or None to stand still inside the goal radius."""
