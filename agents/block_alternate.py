@@ -94,7 +94,9 @@ class PenalizedActor(actors.GaussianActor):
     action = super().select_action(observation)
     general_inputs = networks.flatten_observation(observation, self._general.config.obs_keys)
     general_action = self._general(torch.from_numpy(general_inputs)).clamp(-1, 1).numpy()
-    self._cost = penalty(action, general_action, self._weight)
+    # The unclipped sample: with the clipped action, clipping would bias the optimum mean away
+    # from a_pi near the action bounds.
+    self._cost = penalty(self._sample, general_action, self._weight)
     target = (np.clip(self._policy(torch.from_numpy(self._extras['observation'])).numpy(), -1, 1)
               if self._target == 'mean' else action)
     valid = np.ones(len(action), bool) if self._valid is None else self._valid

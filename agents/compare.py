@@ -36,6 +36,8 @@ import numpy as np
 import locogen_suite
 from agents import evaluate
 from agents import files
+from agents import policies
+from agents import video
 
 PRETRAINED = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'pretrained')
 METHODS = {  # name: (policy file in --pretrained, training log for the learning curves)
@@ -98,7 +100,6 @@ def heading_error(path, heading):
 
 def _load(policy_path):
   import torch  # pylint: disable=g-import-not-at-top
-  from agents import policies  # pylint: disable=g-import-not-at-top
   torch.set_num_threads(1)  # Small networks: extra threads only contend with the other workers.
   return policies.load_policy(policy_path)
 
@@ -151,6 +152,23 @@ def runtime_cost(policy_path, calls=2000):
   for i in range(calls):
     policy(timesteps[i % len(timesteps)])
   return 1e6 * (time.perf_counter() - start) / calls
+
+
+def stacking_costs(primitive_paths, calls=2000):
+  """Microseconds per step of evaluating 1 and all K primitives as stacked numpy weights."""
+  loaded = {task: _load(path) for task, path in primitive_paths.items()}
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  observation = env.reset().observation
+  env.close()
+  costs = {}
+  for label, chosen in (('1 primitive, stacked', dict(list(loaded.items())[:1])),
+                        (f'{len(loaded)} primitives, stacked', loaded)):
+    stacked = policies.stack(chosen)
+    start = time.perf_counter()
+    for _ in range(calls):
+      stacked.actions(observation)
+    costs[label] = 1e6 * (time.perf_counter() - start) / calls
+  return costs
 
 
 def _job(args):
@@ -281,7 +299,6 @@ def _save_figure(fig, path):
 
 def record_video(policy_path, path, seed=0):
   """The controller walking to three goals in turn (the moving-goal row's first episode)."""
-  from agents import video  # pylint: disable=g-import-not-at-top
   policy = _load(policy_path)
   [(kwargs, jump, _)] = episodes_of('moving', 1, seed)
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs=dict(kwargs, random=seed))
@@ -320,12 +337,18 @@ def main(argv):
             f'({time.time() - started:.0f} s)', flush=True)
   costs = {m: runtime_cost(paths[m]) for m in methods}
   reference = os.path.join(FLAGS.pretrained, 'walk_pos_x.pt')
+  extra = {}
   if os.path.isfile(reference):
-    costs['single primitive'] = runtime_cost(reference)
+    extra['1 primitive, torch (load_policy)'] = runtime_cost(reference)
+    try:
+      extra.update(stacking_costs(policies.primitive_paths(FLAGS.pretrained)))
+    except ValueError:
+      pass
   markdown = table(results, costs)
-  if 'single primitive' in costs:
-    markdown += ('\n\nRuntime cost of one primitive policy alone: '
-                 f'{costs["single primitive"]:.0f} us/step.')
+  if extra:
+    markdown += '\n\nRuntime cost per control step for reference: ' + '; '.join(
+        f'{label} {cost:.0f} us' for label, cost in extra.items()) + '.'
+  costs.update(extra)
   print(markdown)
   os.makedirs(FLAGS.out, exist_ok=True)
   files.write_text(os.path.join(FLAGS.out, 'compare.md'), markdown + '\n')

@@ -1,0 +1,325 @@
+"""The generalising methods' mechanics: selector, block-alternate, policy files and compare."""
+
+import dm_env
+from dm_env import specs
+import numpy as np
+import pytest
+import torch
+
+import locogen_suite
+from agents import actors
+from agents import adders
+from agents import block_alternate
+from agents import checkpointing
+from agents import compare
+from agents import environment_loop
+from agents import networks
+from agents import policies
+from agents import ppo
+from agents import primitives
+from agents import vector_env
+
+
+def _ant_policy(seed, hidden=(16, 16)):
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x')
+  spec = env.observation_spec()
+  keys = tuple(k for k in spec if k != 'command')
+  torch.manual_seed(seed)
+  policy = networks.GaussianPolicy(networks.NetworkConfig(
+      keys, networks.observation_size(spec, keys), 8, hidden=hidden))
+  with torch.no_grad():  # Non-trivial weights and normaliser, so stacking errors would show.
+    for p in policy.mean.parameters():
+      p.normal_(0, 0.5)
+    policy.normalizer.mean.normal_(0, 1)
+    policy.normalizer.var.uniform_(0.5, 2)
+  return policies.PolicyFunction(policy, {})
+
+
+@pytest.fixture(name='primitive_files')
+def _primitive_files(tmp_path):
+  folder = tmp_path / 'primitives'
+  for i, task in enumerate(primitives.PRIMITIVE_TASKS):
+    policies.save_policy(str(folder / f'{task}.pt'), _ant_policy(i).policy, {'task': task})
+  return policies.primitive_paths(str(folder))
+
+
+def test_stacked_primitives_match_each_policy_in_one_pass():
+  functions = {f'p{i}': _ant_policy(i) for i in range(3)}
+  stacked = policies.stack(functions)
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 1})
+  single = env.reset().observation
+  batch = {k: np.stack([v, v * 0.5]) for k, v in single.items()}
+  np.testing.assert_allclose(stacked.actions(single),
+                             [f.actions(single) for f in functions.values()], atol=1e-5)
+  np.testing.assert_allclose(stacked.actions(batch),
+                             [f.actions(batch) for f in functions.values()], atol=1e-5)
+
+
+def test_stack_refuses_mixed_architectures():
+  with pytest.raises(ValueError, match='one architecture'):
+    policies.stack({'a': _ant_policy(0), 'b': _ant_policy(1, hidden=(8,))})
+
+
+@pytest.mark.parametrize('action, expected', [
+    ([0, 0.7], (None, 0.7)), ([1, 0.7], (0, 0.7)), ([4, 0.2], (3, 0.2)),
+    ([3.6, 1.5], (3, 1.0)), ([-2, -1], (None, 0.0)), ([9, 0.5], (3, 0.5))])
+def test_selector_action_decoding(action, expected):
+  assert primitives.decode(np.array(action, float), 4) == expected
+
+
+def test_compose_scales_the_chosen_primitive_and_do_nothing_is_zero():
+  actions = np.arange(4 * 8, dtype=float).reshape(4, 8) / 32
+  np.testing.assert_array_equal(primitives.compose(actions, [2, 0.5]), 0.5 * actions[1])
+  np.testing.assert_array_equal(primitives.compose(actions, [0, 1.0]), np.zeros(8))
+
+
+def _selector_env(primitive_files, act_every, **task_kwargs):
+  stacked = policies.stack({t: policies.load_policy(p) for t, p in primitive_files.items()})
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs=dict(task_kwargs, random=0))
+  return primitives.SelectorEnvironment(env, stacked, act_every), env, stacked
+
+
+def test_selector_environment_holds_each_choice_for_act_every_steps(primitive_files):
+  selector, inner, stacked = _selector_env(primitive_files, act_every=3)
+  assert selector.action_spec().maximum.tolist() == [4.0, 1.0]
+  timestep = selector.reset()
+  # Replay the same choice by hand on a twin environment: the rewards must agree.
+  twin = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  twin_step = twin.reset()
+  for _ in range(4):
+    timestep = selector.step(np.array([2.0, 0.6]))
+    rewards = []
+    for _ in range(3):
+      twin_step = twin.step(0.6 * stacked.actions(twin_step.observation)[1])
+      rewards.append(twin_step.reward)
+    assert selector.control_steps == 3
+    assert timestep.reward == pytest.approx(np.mean(rewards))
+    np.testing.assert_allclose(timestep.observation['joint_angles'],
+                               twin_step.observation['joint_angles'])
+  assert inner.physics.data.time == pytest.approx(12 * inner.control_timestep())
+
+
+def test_selector_environment_ends_inside_a_hold(primitive_files):
+  selector, _, _ = _selector_env(primitive_files, act_every=4, time_limit=0.25)  # 5 steps.
+  selector.reset()
+  assert selector.step(np.array([0.0, 1.0])).mid() and selector.control_steps == 4
+  last = selector.step(np.array([0.0, 1.0]))
+  assert last.last() and selector.control_steps == 1
+  assert selector.step(np.array([0.0, 1.0])).first()
+
+
+def test_hybrid_policy_log_prob_and_deterministic_action():
+  config = networks.NetworkConfig(('x',), 3, 2, hidden=(8,), num_choices=5)
+  policy = networks.HybridPolicy(config)
+  obs = torch.randn(6, 3)
+  action, log_prob = policy.sample(obs)
+  distribution = policy.distribution(obs)
+  assert action.shape == (6, 2) and set(action[:, 0].tolist()) <= {0., 1., 2., 3., 4.}
+  torch.testing.assert_close(distribution.log_prob(action).sum(-1), log_prob)
+  logits, scale = policy._heads(obs)  # pylint: disable=protected-access
+  torch.testing.assert_close(policy(obs), torch.stack([logits.argmax(-1).float(), scale], -1))
+  assert distribution.entropy().shape == (6, 2)
+
+
+class _ChoiceEnv(dm_env.Environment):
+  """A bandit over [choice, scale]: choice 3 pays the scale, every other choice pays 0."""
+
+  def __init__(self, index=0):
+    self._t = 0
+
+  def reset(self):
+    self._t = 0
+    return dm_env.restart({'x': np.zeros(1)})
+
+  def step(self, action):
+    if self._t >= 4:
+      return self.reset()
+    self._t += 1
+    choice, scale = primitives.decode(action, 4)
+    reward = float(np.clip(scale, 0, 1)) if choice == 2 else 0.0
+    step = dm_env.truncation if self._t >= 4 else dm_env.transition
+    return step(reward, {'x': np.zeros(1)})
+
+  def observation_spec(self):
+    return {'x': specs.Array((1,), np.float64)}
+
+  def action_spec(self):
+    return specs.BoundedArray((2,), np.float64, [0.0, 0.0], [4.0, 1.0])
+
+
+def test_ppo_trains_a_hybrid_policy_to_pick_and_scale():
+  torch.manual_seed(0)
+  config = ppo.PPOConfig(rollout_length=8, num_epochs=4, num_minibatches=2, learning_rate=3e-3,
+                         reward_scale=1.0, anneal_learning_rate=False)
+  adder = adders.RolloutAdder(config.rollout_length)
+  network = networks.NetworkConfig(('x',), 1, 2, hidden=(16,), num_choices=5)
+  learner = ppo.PPOLearner(network, adder, config)
+  actor = actors.GaussianActor(networks.make_policy(network), learner, adder,
+                               action_spec=_ChoiceEnv().action_spec())
+  actor.update()
+  from agents import agent as agent_lib  # pylint: disable=g-import-not-at-top
+  env = vector_env.BatchedEnvironment(_ChoiceEnv, 16)
+  environment_loop.EnvironmentLoop(env, agent_lib.Agent(actor, learner, adder)).run(
+      num_steps=6000)
+  choice, scale = learner.policy(torch.zeros(1, 1))[0].tolist()
+  assert choice == 3 and scale > 0.9, (choice, scale)
+
+
+def test_selector_and_steer_files_load_as_goto_policies(primitive_files, tmp_path):
+  network = networks.NetworkConfig(('joint_angles', 'command'), 10, 2, hidden=(8,),
+                                   num_choices=5)
+  path = str(tmp_path / 'runs' / 'selector.pt')
+  policies.save_selector(path, networks.HybridPolicy(network), primitive_files, act_every=2)
+  steer_path = str(tmp_path / 'steer.pt')
+  policies.save_steer(steer_path, primitive_files, goal_radius=0.5)
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  for loaded in (policies.load_policy(path), policies.load_policy(steer_path)):
+    timestep = env.reset()
+    for _ in range(5):
+      action = loaded(timestep)
+      assert action.shape == (8,) and np.all(np.abs(action) <= 1)
+      timestep = env.step(action)
+
+
+def test_selector_file_refuses_a_replaced_primitive(primitive_files, tmp_path):
+  network = networks.NetworkConfig(('joint_angles',), 8, 2, hidden=(8,), num_choices=5)
+  path = str(tmp_path / 'selector.pt')
+  policies.save_selector(path, networks.HybridPolicy(network), primitive_files, act_every=2)
+  policies.save_policy(primitive_files['walk_neg_y'], _ant_policy(9).policy)
+  with pytest.raises(checkpointing.CheckpointError, match='SHA-256'):
+    policies.load_policy(path)
+
+
+def test_selector_function_holds_its_choice(primitive_files, tmp_path):
+  network = networks.NetworkConfig(('joint_angles',), 8, 2, hidden=(8,), num_choices=5)
+  path = str(tmp_path / 'selector.pt')
+  policies.save_selector(path, networks.HybridPolicy(network), primitive_files, act_every=3)
+  selector = policies.load_policy(path)
+  calls = []
+  select = selector.select
+  selector.select = lambda observation: calls.append(1) or select(observation)
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  timestep = env.reset()
+  for _ in range(7):
+    timestep = env.step(selector(timestep))
+  assert len(calls) == 3  # Steps 0, 3 and 6.
+
+
+def test_direction_policy_walks_at_the_goal_and_stops_inside_the_radius():
+  function = _ant_policy(0)
+  general = networks.GaussianPolicy(networks.NetworkConfig(
+      function.obs_keys + ('command',), function.policy.config.obs_dim + 2, 8, hidden=(8,)))
+  directed = policies.PolicyFunction(general, {'command': 'direction', 'stop_radius': 0.5})
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0, 'goal': (4, 3)})
+  timestep = env.reset()
+  unit = dict(timestep.observation, command=timestep.observation['command'] / 5.0)
+  np.testing.assert_allclose(directed(timestep), directed.actions(unit))
+  env.physics.set_goal_position(env.physics.torso_position()[:2] + [0.3, 0.2])
+  near = timestep._replace(observation=env.task.get_observation(env.physics))
+  np.testing.assert_array_equal(directed(near), np.zeros(8))
+
+
+class _BanditEnv(dm_env.Environment):
+  """One-dimensional actions, constant reward: only a penalty can move the policy."""
+
+  def __init__(self, index=0):
+    self._t = 0
+
+  def reset(self):
+    self._t = 0
+    return dm_env.restart(self._obs())
+
+  def _obs(self):
+    return {'x': np.zeros(1), 'command': np.ones(2)}
+
+  def step(self, action):
+    if self._t >= 8:
+      return self.reset()
+    self._t += 1
+    return (dm_env.truncation if self._t >= 8 else dm_env.transition)(1.0, self._obs())
+
+  def observation_spec(self):
+    return {'x': specs.Array((1,), np.float64), 'command': specs.Array((2,), np.float64)}
+
+  def action_spec(self):
+    return specs.BoundedArray((1,), np.float64, -1.0, 1.0)
+
+
+def _penalised_primitive_action(weight, general_action):
+  torch.manual_seed(0)
+  general = networks.GaussianPolicy(networks.NetworkConfig(('x', 'command'), 3, 1, hidden=(4,)))
+  with torch.no_grad():  # The general policy says `general_action` everywhere.
+    general.mean.out.weight.zero_()
+    general.mean.out.bias.fill_(general_action)
+  config = ppo.PPOConfig(rollout_length=8, num_epochs=4, num_minibatches=2, learning_rate=3e-3,
+                         reward_scale=1.0, anneal_learning_rate=False)
+  adder = adders.RolloutAdder(config.rollout_length)
+  learner = ppo.PPOLearner(networks.NetworkConfig(('x',), 1, 1, hidden=(8,)), adder, config)
+  actor = block_alternate.PenalizedActor(learner.policy, general, weight, variable_source=learner,
+                                         adder=adder, action_spec=_BanditEnv().action_spec())
+  from agents import agent as agent_lib  # pylint: disable=g-import-not-at-top
+  env = vector_env.BatchedEnvironment(_BanditEnv, 16)
+  loop = environment_loop.EnvironmentLoop(env, agent_lib.Agent(actor, learner, adder))
+  loop.run(num_steps=4000)
+  inputs, targets = actor.data()
+  assert inputs.shape[1] == 3 and len(inputs) == len(targets)  # pi's inputs include the command.
+  with torch.no_grad():
+    return float(learner.policy(torch.zeros(1, 1))[0, 0])
+
+
+def test_block_alternate_penalty_pulls_the_primitive_towards_the_general_policy():
+  # The reward is constant, so only the penalty says where to go; the same seed goes to either
+  # target.
+  assert _penalised_primitive_action(1.0, 0.6) == pytest.approx(0.6, abs=0.12)
+  assert _penalised_primitive_action(1.0, -0.5) == pytest.approx(-0.5, abs=0.12)
+
+
+def test_penalty_is_the_squared_distance_times_the_weight():
+  np.testing.assert_allclose(block_alternate.penalty([[1, 0], [0, 0]], [[0, 0], [0, 2]], 0.5),
+                             [0.5, 2.0])
+
+
+def test_regression_fits_the_targets():
+  torch.manual_seed(0)
+  policy = networks.GaussianPolicy(networks.NetworkConfig(('x',), 3, 2, hidden=(32,)))
+  inputs = torch.randn(2000, 3) * 3 + 1
+  targets = torch.tanh(inputs[:, :2] * 0.3 - inputs[:, 2:] * 0.2)
+  before = float((policy(inputs) - targets).pow(2).sum(-1).mean())
+  loss = block_alternate.regress(policy, inputs.numpy(), targets.numpy(), epochs=40,
+                                 batch_size=128, learning_rate=3e-3)
+  assert loss < 0.01 < before, (loss, before)
+
+
+def test_block_alternate_settings_are_checked():
+  with pytest.raises(ValueError, match='regression_target'):
+    block_alternate.BlockAlternateConfig(regression_target='median').validate()
+  with pytest.raises(ValueError, match='Unknown BlockAlternateConfig field'):
+    block_alternate._parse(block_alternate.BlockAlternateConfig, 'lambda', '1')  # pylint: disable=protected-access
+  assert block_alternate._parse(block_alternate.BlockAlternateConfig, 'general_hidden', '64x32') == (64, 32)  # pylint: disable=protected-access
+
+
+def test_compare_rows_cover_their_sets_with_enough_episodes():
+  compass = compare.episodes_of('compass', 100, 0)
+  assert len(compass) >= 100 and len({e[2] for e in compass}) == 8
+  headings = compare.episodes_of('headings', 100, 0)
+  assert len(headings) >= 100 and len({e[2] for e in headings}) == 24
+  far = compare.episodes_of('far', 100, 0)
+  assert far[0][0]['goal_distance'] == (8.0, 12.0)
+
+
+def test_heading_error_of_known_paths():
+  assert compare.heading_error([[0, 0], [1, 1]], np.pi / 4) == pytest.approx(0)
+  assert compare.heading_error([[0, 0], [-1, 0]], 0.0) == pytest.approx(np.pi)
+  assert compare.heading_error([[0, 0], [0, -2]], np.pi * 2) == pytest.approx(np.pi / 2)
+
+
+def test_moving_goal_row_jumps_the_goal_twice():
+  [(kwargs, jump, _)] = compare.episodes_of('moving', 1, 0)
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs=dict(kwargs, random=0))
+  env.reset()
+  goals = []
+  for step in range(450):
+    jump(env, step)
+    goals.append(tuple(env.physics.goal_position()))
+  assert len(set(goals)) == 3
+  assert goals[199] != goals[200] and goals[399] != goals[400]
