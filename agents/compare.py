@@ -55,9 +55,23 @@ _JUMPS = (200, 400)  # Steps (10 s and 20 s) at which the moving goal jumps.
 _CARROT = 5.0  # Metres ahead of the ant that the heading rows keep the goal.
 
 
-def _random_goal_near(physics, random):
+def _random_goal_near(xy, random):
   angle, distance = random.uniform(-np.pi, np.pi), random.uniform(1.0, 8.0)
-  return physics.torso_position()[:2] + distance * np.array([np.cos(angle), np.sin(angle)])
+  return xy + distance * np.array([np.cos(angle), np.sin(angle)])
+
+
+def _jumps(seed):
+  """Moves the goal at each of _JUMPS to a new point 1-8 m from the ant. Every episode draws
+  from its own seed (a list, apart from the tasks' integer seeds), so the jumps are the same for
+  every method even when one falls early."""
+  random = np.random.RandomState(seed)
+  offsets = [_random_goal_near(np.zeros(2), random) for _ in _JUMPS]
+
+  def jump(env, step):
+    if step in _JUMPS:
+      env.physics.set_goal_position(env.physics.torso_position()[:2] +
+                                    offsets[_JUMPS.index(step)])
+  return jump
 
 
 def _carrot(heading):
@@ -79,12 +93,7 @@ def episodes_of(row, episodes, seed):
     return [(dict(goal=(5 * math.cos(a), 5 * math.sin(a))), None, float(a))
             for a in COMPASS for _ in range(per)]
   if row == 'moving':
-    random = np.random.RandomState(seed + 1)
-
-    def jump(env, step):
-      if step in _JUMPS:
-        env.physics.set_goal_position(_random_goal_near(env.physics, random))
-    return [(dict(time_limit=30.0), jump, None)] * episodes
+    return [(dict(time_limit=30.0), _jumps([seed, i, 1]), None) for i in range(episodes)]
   if row == 'headings':
     per = math.ceil(episodes / len(HEADINGS))
     return [(dict(time_limit=10.0, goal=(_CARROT * math.cos(h), _CARROT * math.sin(h))),
@@ -107,12 +116,15 @@ def _load(policy_path):
 def run_row(policy_path, row, episodes, seed):
   """Runs one method on one row; returns (summary metrics, per-episode records)."""
   policy = _load(policy_path)
-  records = []
-  for i, (kwargs, before_step, label) in enumerate(episodes_of(row, episodes, seed)):
-    # Each episode is seeded by its index, so all methods see the same starts and goals.
-    env = locogen_suite.load('locogen_ant', 'goto', task_kwargs=dict(kwargs, random=seed + i))
-    result = evaluate.run_episode(policy, env, before_step=before_step)
-    env.close()
+  records, envs = [], {}
+  for kwargs, before_step, label in episodes_of(row, episodes, seed):
+    # One environment per distinct set of arguments, seeded in order of first use: its episodes
+    # (starts and goals) are the same for every method, and the model is compiled once.
+    key = repr(sorted(kwargs.items()))
+    if key not in envs:
+      envs[key] = locogen_suite.load('locogen_ant', 'goto',
+                                     task_kwargs=dict(kwargs, random=seed + len(envs)))
+    result = evaluate.run_episode(policy, envs[key], before_step=before_step)
     result['label'] = label
     if row == 'moving':  # Time to reach and efficiency of the last leg, after the last jump.
       if len(result['distances']) > _JUMPS[-1] + 1:
@@ -124,6 +136,8 @@ def run_row(policy_path, row, episodes, seed):
     if row == 'headings':
       result['heading_error'] = heading_error(result['path'], label)
     records.append(result)
+  for env in envs.values():
+    env.close()
   metrics = evaluate.summarize(records)
   if row == 'headings':
     metrics['mean_heading_error_deg'] = float(np.degrees(np.mean(
