@@ -142,8 +142,20 @@ def run_row(policy_path, row, episodes, seed):
   if row == 'headings':
     metrics['mean_heading_error_deg'] = float(np.degrees(np.mean(
         [r['heading_error'] for r in records])))
-    metrics['worst_heading_speed'] = float(min(
-        np.mean([r['speed'] for r in records if r['label'] == h]) for h in HEADINGS))
+    by_heading = {h: [r for r in records if r['label'] == h] for h in HEADINGS}
+    speed = {h: float(np.mean([r['speed'] for r in rs])) for h, rs in by_heading.items()}
+    error = {h: float(np.degrees(np.mean([r['heading_error'] for r in rs])))
+             for h, rs in by_heading.items()}
+    trained = [h for h in HEADINGS if round(np.degrees(h)) % 90 == 0]  # The primitives' own.
+    between = [h for h in HEADINGS if h not in trained]
+    metrics.update(
+        worst_heading_speed=min(speed.values()),
+        speed_at_primitive_headings=float(np.mean([speed[h] for h in trained])),
+        speed_between_primitive_headings=float(np.mean([speed[h] for h in between])),
+        error_deg_at_primitive_headings=float(np.mean([error[h] for h in trained])),
+        error_deg_between_primitive_headings=float(np.mean([error[h] for h in between])),
+        speed_by_heading_deg={int(round(np.degrees(h))): v for h, v in speed.items()},
+        error_deg_by_heading_deg={int(round(np.degrees(h))): v for h, v in error.items()})
   keep = ('label', 'success', 'final_distance', 'start_distance', 'fell', 'speed',
           'heading_error')
   paths = [r['path'][::5].round(3).tolist() for r in records]
@@ -273,6 +285,26 @@ def plot_success_by_distance(records, out):
   _save_figure(fig, os.path.join(out, 'success_by_distance.png'))
 
 
+def plot_headings(results, out):
+  """Speed along each of the 24 headings, per method, on polar axes."""
+  import matplotlib  # pylint: disable=g-import-not-at-top
+  matplotlib.use('Agg')
+  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
+  fig = plt.figure(figsize=(5.5, 5))
+  ax = fig.add_subplot(projection='polar')
+  for method, rows in results.items():
+    speeds = rows.get('headings', {}).get('speed_by_heading_deg')
+    if not speeds:
+      continue
+    angles = np.radians([float(a) for a in speeds] + [float(next(iter(speeds)))])
+    values = list(speeds.values()) + [next(iter(speeds.values()))]
+    ax.plot(angles, np.maximum(values, 0), 'o-', ms=3, label=method)
+  ax.set_title('Speed along each heading (m/s); primitives walk at 0, 90, 180, 270 deg')
+  ax.legend(loc='lower left', bbox_to_anchor=(-0.15, -0.15), fontsize=8)
+  fig.tight_layout()
+  _save_figure(fig, os.path.join(out, 'heading_speed.png'))
+
+
 def plot_learning_curves(out):
   """Episode return (per control step) against control steps, from the runs' CSV logs."""
   import csv  # pylint: disable=g-import-not-at-top
@@ -371,6 +403,7 @@ def main(argv):
        'cost_us_per_step': costs, 'policies': paths}, indent=2) + '\n')
   plot_trajectories(records, FLAGS.out)
   plot_success_by_distance(records, FLAGS.out)
+  plot_headings(results, FLAGS.out)
   plot_learning_curves(FLAGS.out)
   if FLAGS.video:
     best = max(methods, key=lambda m: (results[m]['train'].get('success_rate', 0),

@@ -1,11 +1,15 @@
 """The generalising methods' mechanics: selector, block-alternate, policy files and compare."""
 
+import math
+import os
+
 import dm_env
 from dm_env import specs
 import numpy as np
 import pytest
 import torch
 
+import agents
 import locogen_suite
 from agents import actors
 from agents import adders
@@ -323,3 +327,29 @@ def test_moving_goal_row_jumps_the_goal_twice():
     goals.append(tuple(env.physics.goal_position()))
   assert len(set(goals)) == 3
   assert goals[199] != goals[200] and goals[399] != goals[400]
+
+
+_PRETRAINED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
+                           'pretrained')
+
+
+@pytest.mark.parametrize('name', ['goto_steer'])
+def test_pretrained_controller_turns_towards_a_moved_goal(name):
+  """What dragging the goal in the viewer does, without a screen: move the mocap goal in code."""
+  policy = agents.load_policy(os.path.join(_PRETRAINED, f'{name}.pt'))
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'goal': (6.0, 0.0), 'random': 3})
+  timestep = env.reset()
+  for _ in range(40):  # 2 s towards +x.
+    timestep = env.step(policy(timestep))
+  physics = env.physics
+  start = physics.torso_position()[:2].copy()
+  new_goal = start + [0.0, 6.0]  # Now the goal is to the ant's left, in world +y.
+  physics.set_goal_position(new_goal)
+  timestep = timestep._replace(observation=env.task.get_observation(physics))
+  for _ in range(80):  # 4 s.
+    timestep = env.step(policy(timestep))
+    assert not timestep.last()
+  moved = physics.torso_position()[:2] - start
+  assert physics.goal_distance() < 6.0 - 2.0, moved  # It closed at least 2 m of the 6.
+  angle = math.degrees(math.atan2(moved[1], moved[0]))
+  assert 45 < angle < 135, angle  # And it went mostly along +y, not on along +x.
