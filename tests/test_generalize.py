@@ -288,7 +288,8 @@ def test_regression_fits_the_targets():
   policy = networks.GaussianPolicy(networks.NetworkConfig(('x',), 3, 2, hidden=(32,)))
   inputs = torch.randn(2000, 3) * 3 + 1
   targets = torch.tanh(inputs[:, :2] * 0.3 - inputs[:, 2:] * 0.2)
-  before = float((policy(inputs) - targets).pow(2).sum(-1).mean())
+  with torch.no_grad():
+    before = float((policy(inputs) - targets).pow(2).sum(-1).mean())
   loss = block_alternate.regress(policy, inputs.numpy(), targets.numpy(), epochs=40,
                                  batch_size=128, learning_rate=3e-3)
   assert loss < 0.01 < before, (loss, before)
