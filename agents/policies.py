@@ -166,6 +166,7 @@ class SelectorFunction:
   @torch.no_grad()
   def select(self, observation):
     """The [choice, scale] selector action for one observation."""
+    observation = primitives_lib.with_world_command(observation)
     flat = torch.from_numpy(networks.flatten_observation(observation, self.policy.config.obs_keys))
     return self.policy(flat).numpy().astype(np.float64)
 

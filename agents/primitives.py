@@ -4,7 +4,8 @@ This module is free of torch: environment worker processes import it to run the 
 to their environments. `StackedPrimitives` holds K policies of one architecture as stacked numpy
 weights, so one batched forward pass gives all K actions. `SelectorEnvironment` turns a goto
 environment into one whose action is a choice (do nothing, or primitive 1..K) and a scale in
-[0, 1], held for `act_every` control steps.
+[0, 1], held for `act_every` control steps, and whose observation adds the command in the world
+frame.
 """
 
 import dm_env
@@ -68,6 +69,23 @@ class StackedPrimitives:
     return out[:, 0] if np.asarray(observation[self.obs_keys[0]]).ndim <= 1 else out
 
 
+def with_world_command(observation):
+  """`observation` plus 'world_command': the egocentric command rotated into the world frame.
+
+  The primitives walk along world directions, so this is what a selector chooses from; an MLP
+  would otherwise have to learn the product of the torso's rotation and the command. It is
+  computed from the observation alone, so it works on any stock goto time step.
+  """
+  orientation = np.asarray(observation['torso_orientation'])
+  command = np.asarray(observation['command'])
+  cos, sin = orientation[..., 0], orientation[..., 3]  # Yaw from the rotation matrix (row-major).
+  norm = np.sqrt(cos ** 2 + sin ** 2) + 1e-9
+  cos, sin = cos / norm, sin / norm
+  x, y = command[..., 0], command[..., 1]
+  world = np.stack([cos * x - sin * y, sin * x + cos * y], -1)
+  return dict(observation, world_command=world)
+
+
 def decode(action, num_primitives):
   """(primitive index or None for "do nothing", scale in [0, 1]) from a selector action."""
   choice = int(np.clip(np.rint(action[0]), 0, num_primitives))
@@ -115,7 +133,10 @@ class SelectorEnvironment(dm_env.Environment):
   def reset(self):
     self._timestep = self._environment.reset()
     self.control_steps = 0
-    return self._timestep
+    return self._with_world_command(self._timestep)
+
+  def _with_world_command(self, timestep):
+    return timestep._replace(observation=with_world_command(timestep.observation))
 
   def step(self, action):
     if self._timestep is None or self._timestep.last():
@@ -128,10 +149,12 @@ class SelectorEnvironment(dm_env.Environment):
       discount *= self._timestep.discount
       if self._timestep.last():
         break
-    return self._timestep._replace(reward=total / self.control_steps, discount=discount)
+    return self._with_world_command(
+        self._timestep._replace(reward=total / self.control_steps, discount=discount))
 
   def observation_spec(self):
-    return self._environment.observation_spec()
+    return dict(self._environment.observation_spec(),
+                world_command=specs.Array((2,), np.float64, name='world_command'))
 
   def action_spec(self):
     k = len(self._primitives)

@@ -354,3 +354,15 @@ def test_pretrained_controller_turns_towards_a_moved_goal(name):
   assert physics.goal_distance() < 6.0 - 2.0, moved  # It closed at least 2 m of the 6.
   angle = math.degrees(math.atan2(moved[1], moved[0]))
   assert 45 < angle < 135, angle  # And it went mostly along +y, not on along +x.
+
+
+def test_world_command_is_the_goal_vector_in_the_world_frame():
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 2})
+  timestep = env.reset()
+  for _ in range(30):  # Turn and tilt the torso a little.
+    timestep = env.step(np.random.RandomState(0).uniform(-1, 1, 8))
+  observation = primitives.with_world_command(timestep.observation)
+  np.testing.assert_allclose(observation['world_command'], env.physics.goal_vector(), atol=1e-6)
+  batch = primitives.with_world_command({k: np.stack([v, v]) for k, v in
+                                         timestep.observation.items()})
+  assert batch['world_command'].shape == (2, 2)
