@@ -311,7 +311,8 @@ def plot_learning_curves(out):
   import matplotlib  # pylint: disable=g-import-not-at-top
   matplotlib.use('Agg')
   from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
-  fig, ax = plt.subplots(figsize=(6, 4))
+  fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+  ax = axes[0]
   plotted = []
   for method, (_, log) in METHODS.items():
     if log is None or not os.path.exists(log) or not log.endswith('episodes.csv'):
@@ -326,11 +327,22 @@ def plot_learning_curves(out):
     ax.plot(steps[window - 1:], smooth, label=method + (' (walk task)' if 'walk' in method
                                                          else ''))
     plotted.append(method)
-  if not plotted:
-    plt.close(fig)
-    return []
-  ax.set(xlabel='control steps', ylabel='mean reward per step', ylim=(0, 1))
+  ax.set(xlabel='control steps', ylabel='mean reward per step (goto and walk rewards)',
+         ylim=(0, 1), title='Training episodes')
   ax.legend()
+  log = METHODS['block_alternate'][1]
+  if os.path.exists(log):  # Block-alternate: the primitives' speed per cycle, and pi's fit.
+    with open(log) as f:
+      rows = [r for r in csv.DictReader(f)]
+    cycles = sorted({int(r['cycle']) for r in rows})
+    speed = [np.mean([float(r['speed']) for r in rows if int(r['cycle']) == c and
+                      r['speed'] not in ('', 'nan')] or [np.nan]) for c in cycles]
+    loss = [float(r['regression_loss']) for r in rows if r['regression_loss'] not in ('', 'nan')]
+    axes[1].plot(cycles[1:], speed[1:], 'o-', label='primitives\' speed (m/s)')
+    axes[1].plot(cycles[:len(loss)], loss, 's--', label='regression loss (MSE)')
+    axes[1].set(xlabel='cycle (0: warm start)', title='block_alternate')
+    axes[1].legend()
+    plotted.append('block_alternate')
   fig.tight_layout()
   _save_figure(fig, os.path.join(out, 'learning_curves.png'))
   return plotted
@@ -401,6 +413,11 @@ def main(argv):
   files.write_text(os.path.join(FLAGS.out, 'compare.json'), json.dumps(
       {'seed': FLAGS.seed, 'episodes_per_row': FLAGS.episodes, 'results': results,
        'cost_us_per_step': costs, 'policies': paths}, indent=2) + '\n')
+  for method in methods:  # One file per controller, to keep beside its policy file.
+    files.write_text(os.path.join(FLAGS.out, 'methods', f'{method}.json'), json.dumps(
+        {'method': method, 'policy': paths[method], 'seed': FLAGS.seed,
+         'episodes_per_row': FLAGS.episodes, 'rows': results[method],
+         'cost_us_per_step': costs[method]}, indent=2) + '\n')
   plot_trajectories(records, FLAGS.out)
   plot_success_by_distance(records, FLAGS.out)
   plot_headings(results, FLAGS.out)
