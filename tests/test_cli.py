@@ -147,3 +147,36 @@ def test_run_rejects_bad_learner_overrides(flag, expected, tmp_path):
   result = _python(_RUN, flag, '--num_steps=10', f'--workdir={tmp_path}', *_TINY)
   assert result.returncode != 0
   assert expected in result.stderr and 'Traceback' not in result.stderr
+
+
+_COMPARE = os.path.join(_REPO, 'agents', 'compare.py')
+
+
+@pytest.mark.parametrize('args, expected', [
+    (['--task=walk_pos_x', '--agent=selector'], 'runs on the general tasks'),
+    (['--task=goto', '--agent=selector', '--primitives=/nonexistent'], 'Missing primitive'),
+    (['--task=goto', '--agent=block_alternate', '--learner=regression_target=median'],
+     'regression_target must be one of'),
+    (['--task=goto', '--agent=selector', '--act_every=0'], 'act_every'),
+])
+def test_generalising_agents_reject_bad_input_in_one_line(args, expected, tmp_path):
+  result = _python(_RUN, *args, f'--workdir={tmp_path / "run"}', *_TINY)
+  assert result.returncode != 0
+  assert expected in result.stderr, result.stderr
+  assert 'Traceback' not in result.stderr
+
+
+def test_compare_names_missing_policies_and_methods_in_one_line(tmp_path):
+  result = _python(_COMPARE, f'--pretrained={tmp_path}', '--methods=steer')
+  assert result.returncode != 0 and 'missing policy files' in result.stderr
+  result = _python(_COMPARE, '--methods=oracle')
+  assert result.returncode != 0 and 'valid methods' in result.stderr
+  assert 'Traceback' not in result.stderr
+
+
+def test_steer_agent_writes_a_controller_that_evaluate_runs(tmp_path):
+  workdir = tmp_path / 'steer'
+  result = _python(_RUN, '--task=goto', '--agent=steer', f'--workdir={workdir}',
+                   '--eval_episodes=1')
+  assert result.returncode == 0, result.stderr
+  assert json.loads((workdir / 'eval.json').read_text())['episodes'] == 1
