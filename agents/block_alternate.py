@@ -56,7 +56,7 @@ class BlockAlternateConfig:
   regression_batch_size: int = 1024
   regression_learning_rate: float = 1e-3
   rl_learning_rate: float = 1e-4  # Fine-tuning: smaller steps than training from scratch.
-  general_hidden: tuple = (256, 256)
+  general_hidden: tuple = (128, 128)  # Same as the primitives; a policy file of ~90 KB.
   stop_radius: float = 0.5  # On goto, pi stands still this close to the goal.
 
   def validate(self):

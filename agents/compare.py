@@ -1,6 +1,6 @@
 r"""Compares the generalising controllers on goto, held-out goals, a moving goal and 24 headings.
 
-  python agents/compare.py [--methods=steer,selector,flat,flat_walk,block_alternate]
+  python agents/compare.py [--methods=steer,selector,selector_6M,flat,flat_walk,block_alternate]
       [--pretrained=agents/pretrained] [--episodes=100] [--seed=0] [--out=results]
       [--workers=2] [--video=true]
 
@@ -43,6 +43,9 @@ PRETRAINED = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'pretraine
 METHODS = {  # name: (policy file in --pretrained, training log for the learning curves)
     'steer': ('goto_steer.pt', None),
     'selector': ('goto_selector.pt', 'runs/goto_selector_s0/episodes.csv'),
+    # The same run stopped at 6M control steps, the flat baselines' budget (its curve is the
+    # first half of selector's).
+    'selector_6M': ('goto_selector_6M.pt', None),
     'flat': ('goto_flat.pt', 'runs/goto_flat_s0/episodes.csv'),
     'flat_walk': ('walk_flat.pt', 'runs/walk_flat_s0/episodes.csv'),
     'block_alternate': ('goto_block_alternate.pt',
