@@ -35,7 +35,6 @@ from agents import loggers
 from agents import networks
 from agents import policies
 from agents import ppo
-from agents import primitives as primitives_lib
 from agents import vector_env
 
 CHECKPOINT = 'checkpoint.pt'
