@@ -1,8 +1,8 @@
 r"""Compares the generalising controllers on goto, held-out goals, a moving goal and 24 headings.
 
-  python agents/compare.py [--methods=steer,selector,selector_6M,flat,flat_walk,block_alternate]
+  python agents/compare.py [--methods=steer,selector,flat,flat_walk,block_alternate]
       [--pretrained=agents/pretrained] [--episodes=100] [--seed=0] [--out=results]
-      [--workers=2] [--video=true]
+      [--workers=2] [--video=true] [--reuse]
 
 Every method runs the same seeded episodes. Rows (each at least --episodes episodes):
   train     goto as trained: goals 1-8 m away in any direction, 15 s.
@@ -43,9 +43,6 @@ PRETRAINED = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'pretraine
 METHODS = {  # name: (policy file in --pretrained, training log for the learning curves)
     'steer': ('goto_steer.pt', None),
     'selector': ('goto_selector.pt', 'runs/goto_selector_s0/episodes.csv'),
-    # The same run stopped at 6M control steps, the flat baselines' budget (its curve is the
-    # first half of selector's).
-    'selector_6M': ('goto_selector_6M.pt', None),
     'flat': ('goto_flat.pt', 'runs/goto_flat_s0/episodes.csv'),
     'flat_walk': ('walk_flat.pt', 'runs/walk_flat_s0/episodes.csv'),
     'block_alternate': ('goto_block_alternate.pt',
@@ -373,6 +370,39 @@ def record_video(policy_path, path, seed=0):
 FLAGS = flags.FLAGS
 
 
+def _method_file(method, suffix='.json'):
+  return os.path.join(FLAGS.out, 'methods', method + suffix)
+
+
+def _plot_records(records):
+  """What the plots need of each episode: compass paths, and start distance and success."""
+  keep = {'compass': ('label', 'success', 'fell', 'path'),
+          'train': ('start_distance', 'success'), 'far': ('start_distance', 'success')}
+  return {row: [{k: r[k] for k in keys} for r in records.get(row, [])]
+          for row, keys in keep.items()}
+
+
+def _save_method(method, path, digest, rows, records, cost=None):
+  """One file per controller: its rows, to keep beside its policy file, and what --reuse needs."""
+  summary = {'method': method, 'policy': path, 'policy_sha256': digest, 'seed': FLAGS.seed,
+             'episodes_per_row': FLAGS.episodes, 'rows': rows, 'cost_us_per_step': cost}
+  files.write_text(_method_file(method, '.records.json'),
+                   json.dumps(dict(summary, plot_records=_plot_records(records))) + '\n')
+  files.write_text(_method_file(method), json.dumps(summary, indent=2) + '\n')
+
+
+def _saved_method(method, digest):
+  """The saved results of `method` if they are for this policy file, seed and episode count."""
+  try:
+    with open(_method_file(method, '.records.json')) as f:
+      saved = json.load(f)
+  except (OSError, ValueError):
+    return None
+  same = (saved.get('policy_sha256') == digest and saved.get('seed') == FLAGS.seed and
+          saved.get('episodes_per_row') == FLAGS.episodes and set(saved['rows']) == set(ROWS))
+  return saved if same else None
+
+
 def main(argv):
   del argv
   methods = FLAGS.methods or list(METHODS)
@@ -384,9 +414,17 @@ def main(argv):
   if missing:
     sys.exit(f'error: missing policy files {missing}; train them with agents/run.py '
              '--task=goto --agent=METHOD (README, "Generalising") or choose --methods.')
-  jobs = [(m, paths[m], row, FLAGS.episodes, FLAGS.seed) for m in methods for row in ROWS]
   results = {m: {} for m in methods}
   records = {m: {} for m in methods}
+  digests = {m: policies.sha256(paths[m]) for m in methods}
+  if FLAGS.reuse:
+    for method in methods:
+      saved = _saved_method(method, digests[method])
+      if saved is not None:
+        results[method], records[method] = saved['rows'], saved['plot_records']
+        print(f'{method}: reusing {_method_file(method)}')
+  jobs = [(m, paths[m], row, FLAGS.episodes, FLAGS.seed) for m in methods for row in ROWS
+          if row not in results[m]]
   started = time.time()
   context = mp.get_context('spawn')
   with context.Pool(FLAGS.workers) as pool:
@@ -396,6 +434,8 @@ def main(argv):
       print(f'[{done}/{len(jobs)}] {method:>16} {row:<9} success '
             f'{_fmt(metrics.get("success_rate"), ".0%")}  falls {metrics["fall_rate"]:.0%}  '
             f'({time.time() - started:.0f} s)', flush=True)
+      if len(results[method]) == len(ROWS):  # Saved at once: a killed run keeps it.
+        _save_method(method, paths[method], digests[method], results[method], records[method])
   costs = {m: runtime_cost(paths[m]) for m in methods}
   reference = os.path.join(FLAGS.pretrained, 'walk_pos_x.pt')
   extra = {}
@@ -416,11 +456,9 @@ def main(argv):
   files.write_text(os.path.join(FLAGS.out, 'compare.json'), json.dumps(
       {'seed': FLAGS.seed, 'episodes_per_row': FLAGS.episodes, 'results': results,
        'cost_us_per_step': costs, 'policies': paths}, indent=2) + '\n')
-  for method in methods:  # One file per controller, to keep beside its policy file.
-    files.write_text(os.path.join(FLAGS.out, 'methods', f'{method}.json'), json.dumps(
-        {'method': method, 'policy': paths[method], 'seed': FLAGS.seed,
-         'episodes_per_row': FLAGS.episodes, 'rows': results[method],
-         'cost_us_per_step': costs[method]}, indent=2) + '\n')
+  for method in methods:
+    _save_method(method, paths[method], digests[method], results[method], records[method],
+                 costs[method])
   plot_trajectories(records, FLAGS.out)
   plot_success_by_distance(records, FLAGS.out)
   plot_headings(results, FLAGS.out)
@@ -440,4 +478,6 @@ if __name__ == '__main__':
   flags.DEFINE_string('out', 'results', 'Folder for the table, JSON and plots.')
   flags.DEFINE_integer('workers', min(2, os.cpu_count() or 1), 'Processes.', lower_bound=1)
   flags.DEFINE_bool('video', True, 'Render the best controller to OUT/goto_best.mp4.')
+  flags.DEFINE_bool('reuse', False, 'Reuse OUT/methods/METHOD.json where it was made with the '
+                    'same policy file (by SHA-256), seed and episode count.')
   app.run(main)
