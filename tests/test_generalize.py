@@ -334,7 +334,8 @@ _PRETRAINED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__fil
                            'pretrained')
 
 
-@pytest.mark.parametrize('name', ['goto_steer', 'goto_selector', 'goto_flat', 'goto_block_alternate'])
+@pytest.mark.parametrize('name', ['goto_steer', 'goto_selector', 'goto_flat', 'walk_flat',
+                                  'goto_block_alternate'])
 def test_pretrained_controller_turns_towards_a_moved_goal(name):
   """What dragging the goal in the viewer does, without a screen: move the mocap goal in code."""
   policy = agents.load_policy(os.path.join(_PRETRAINED, f'{name}.pt'))
