@@ -31,6 +31,7 @@ from agents import checkpointing
 from agents import counting
 from agents import environment_loop
 from agents import environments
+from agents import experiment
 from agents import loggers
 from agents import networks
 from agents import policies
@@ -144,8 +145,7 @@ def regress(policy, inputs, targets, epochs, batch_size, learning_rate, seed=0):
 
 def train(config, progress=True):
   """Runs block-alternate training for a TrainConfig; returns the general policy's path."""
-  settings = BlockAlternateConfig(**{k: _parse(BlockAlternateConfig, k, v)
-                                     for k, v in config.learner_overrides.items()})
+  settings = experiment.override(BlockAlternateConfig(), config.learner_overrides)
   settings.validate()
   workdir = config.workdir
   os.makedirs(workdir, exist_ok=True)
@@ -165,20 +165,6 @@ def train(config, progress=True):
   finally:
     for env in envs.values():
       env.close()
-
-
-def _parse(cls, name, value):
-  fields = {f.name: f for f in dataclasses.fields(cls)}
-  if name not in fields:
-    raise ValueError(f'Unknown BlockAlternateConfig field {name!r}; valid fields: '
-                     f'{sorted(fields)}.')
-  default = fields[name].default
-  if isinstance(default, tuple):  # Written 256x256, since --learner splits at commas.
-    return tuple(int(v) for v in str(value).replace(',', 'x').split('x') if v)
-  try:
-    return type(default)(value)
-  except ValueError:
-    raise ValueError(f'{name} must be a {type(default).__name__}, got {value!r}.') from None
 
 
 def _train(config, settings, workdir, checkpoint_path, pretrained, envs, progress):

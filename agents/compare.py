@@ -18,6 +18,7 @@ fan of goals, success against goal distance and, from the training runs' logs, l
 With --video it renders the best controller walking to a sequence of goals (OUT/goto_best.mp4).
 """
 
+import csv
 import json
 import math
 import multiprocessing as mp
@@ -234,9 +235,7 @@ def table(results, costs):
 
 def plot_trajectories(records, out):
   """Top-down paths of every method to the compass goals."""
-  import matplotlib  # pylint: disable=g-import-not-at-top
-  matplotlib.use('Agg')
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
+  plt = _pyplot()
   methods = [m for m in records if 'compass' in records[m]]
   fig, axes = plt.subplots(1, len(methods), figsize=(3.6 * len(methods), 3.8), squeeze=False)
   for ax, method in zip(axes[0], methods):
@@ -259,9 +258,7 @@ def plot_trajectories(records, out):
 
 
 def plot_success_by_distance(records, out):
-  import matplotlib  # pylint: disable=g-import-not-at-top
-  matplotlib.use('Agg')
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
+  plt = _pyplot()
   edges = np.arange(0, 13, 1.0)
   fig, ax = plt.subplots(figsize=(6, 4))
   for method, rows in records.items():
@@ -287,9 +284,7 @@ def plot_success_by_distance(records, out):
 
 def plot_headings(results, out):
   """Speed along each of the 24 headings, per method, on polar axes."""
-  import matplotlib  # pylint: disable=g-import-not-at-top
-  matplotlib.use('Agg')
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
+  plt = _pyplot()
   fig = plt.figure(figsize=(5.5, 5))
   ax = fig.add_subplot(projection='polar')
   for method, rows in results.items():
@@ -307,10 +302,7 @@ def plot_headings(results, out):
 
 def plot_learning_curves(out):
   """Episode return (per control step) against control steps, from the runs' CSV logs."""
-  import csv  # pylint: disable=g-import-not-at-top
-  import matplotlib  # pylint: disable=g-import-not-at-top
-  matplotlib.use('Agg')
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
+  plt = _pyplot()
   fig, axes = plt.subplots(1, 2, figsize=(11, 4))
   ax = axes[0]
   plotted = []
@@ -348,8 +340,16 @@ def plot_learning_curves(out):
   return plotted
 
 
+def _pyplot():
+  """matplotlib's pyplot on the file-only Agg back end (the 'plots' extra)."""
+  import matplotlib  # pylint: disable=g-import-not-at-top
+  matplotlib.use('Agg')
+  from matplotlib import pyplot  # pylint: disable=g-import-not-at-top
+  return pyplot
+
+
 def _save_figure(fig, path):
-  from matplotlib import pyplot as plt  # pylint: disable=g-import-not-at-top
+  plt = _pyplot()
   with files.atomic_path(path) as temporary:
     fig.savefig(temporary, dpi=110, format='png')
   plt.close(fig)

@@ -77,6 +77,8 @@ def override(learner_config, overrides):
                        f'{sorted(fields)}.')
     kind = type(getattr(learner_config, name))
     try:
+      if kind is tuple:  # Layer sizes, written 256x256 since --learner splits at commas.
+        value = tuple(int(v) for v in str(value).replace(',', 'x').split('x') if v)
       if kind is bool and isinstance(value, str):
         if value.lower() not in ('true', 'false', '1', '0'):
           raise ValueError(value)

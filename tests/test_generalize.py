@@ -17,6 +17,7 @@ from agents import block_alternate
 from agents import checkpointing
 from agents import compare
 from agents import environment_loop
+from agents import experiment
 from agents import networks
 from agents import policies
 from agents import ppo
@@ -298,9 +299,10 @@ def test_regression_fits_the_targets():
 def test_block_alternate_settings_are_checked():
   with pytest.raises(ValueError, match='regression_target'):
     block_alternate.BlockAlternateConfig(regression_target='median').validate()
+  defaults = block_alternate.BlockAlternateConfig()
   with pytest.raises(ValueError, match='Unknown BlockAlternateConfig field'):
-    block_alternate._parse(block_alternate.BlockAlternateConfig, 'lambda', '1')  # pylint: disable=protected-access
-  assert block_alternate._parse(block_alternate.BlockAlternateConfig, 'general_hidden', '64x32') == (64, 32)  # pylint: disable=protected-access
+    experiment.override(defaults, {'lambda': '1'})
+  assert experiment.override(defaults, {'general_hidden': '64x32'}).general_hidden == (64, 32)
 
 
 def test_compare_rows_cover_their_sets_with_enough_episodes():
