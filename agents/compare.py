@@ -294,7 +294,8 @@ def plot_headings(results, out):
     angles = np.radians([float(a) for a in speeds] + [float(next(iter(speeds)))])
     values = list(speeds.values()) + [next(iter(speeds.values()))]
     ax.plot(angles, np.maximum(values, 0), 'o-', ms=3, label=method)
-  ax.set_title('Speed along each heading (m/s); primitives walk at 0, 90, 180, 270 deg')
+  ax.set_title('Speed along each heading (m/s)\nthe primitives walk at 0, 90, 180 and 270 deg',
+               fontsize=10)
   ax.legend(loc='lower left', bbox_to_anchor=(-0.15, -0.15), fontsize=8)
   fig.tight_layout()
   _save_figure(fig, os.path.join(out, 'heading_speed.png'))
