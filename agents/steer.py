@@ -8,15 +8,14 @@ import math
 
 import numpy as np
 
+from agents import primitives as primitives_lib
 from agents.primitives import PRIMITIVE_HEADINGS
 
 
 def goal_heading(observation):
   """The goal's world heading, from the egocentric `command` and the torso's orientation."""
-  orientation = observation['torso_orientation']
-  yaw = math.atan2(orientation[3], orientation[0])
-  x, y = observation['command']
-  return yaw + math.atan2(y, x)
+  x, y = primitives_lib.with_world_command(observation)['world_command']
+  return math.atan2(y, x)
 
 
 def _angle_between(a, b):
