@@ -1,6 +1,6 @@
 r"""Compares the generalising controllers on goto, held-out goals, a moving goal and 24 headings.
 
-  python agents/compare.py [--methods=steer,selector,flat,flat_walk,block_alternate]
+  python agents/compare.py [--methods=steer,selector,flat,flat_walk,flat_walk_9M,block_alternate]
       [--pretrained=agents/pretrained] [--episodes=100] [--seed=0] [--out=results]
       [--workers=2] [--video=true] [--reuse]
 
@@ -46,6 +46,8 @@ METHODS = {  # name: (policy file in --pretrained, training log for the learning
     'selector': ('goto_selector.pt', 'runs/goto_selector_s0/episodes.csv'),
     'flat': ('goto_flat.pt', 'runs/goto_flat_s0/episodes.csv'),
     'flat_walk': ('walk_flat.pt', 'runs/walk_flat_s0/episodes.csv'),
+    # The same run continued to 9M control steps (more than the selector's budget).
+    'flat_walk_9M': ('walk_flat_9M.pt', None),
     'block_alternate': ('goto_block_alternate.pt',
                         'runs/goto_block_alternate_s0/block_alternate.csv'),
 }
