@@ -11,6 +11,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from agents import primitives
+
 ACTIVATIONS = {'tanh': nn.Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}
 
 
@@ -39,12 +41,8 @@ class NetworkConfig:
     return cls(**values)
 
 
-def flatten_observation(observation, keys):
-  """Concatenates the `keys` of a (possibly batched) observation dict into one float32 array."""
-  parts = [np.asarray(observation[k], dtype=np.float32) for k in keys]
-  if parts[0].ndim <= 1:
-    return np.concatenate([p.reshape(-1) for p in parts])
-  return np.concatenate([p.reshape(p.shape[0], -1) for p in parts], axis=-1)
+# One definition, shared with the torch-free primitives that run in environment workers.
+flatten_observation = primitives.flatten_observation
 
 
 def observation_size(observation_spec, keys):

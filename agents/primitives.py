@@ -18,6 +18,14 @@ PRIMITIVE_HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': np.pi, 'walk_pos_y': np.p
 PRIMITIVE_TASKS = tuple(PRIMITIVE_HEADINGS)
 DO_NOTHING = 0  # Choice 0 is the zero action; choice i >= 1 runs primitive i - 1.
 
+def flatten_observation(observation, keys):
+  """Concatenates the `keys` of a (possibly batched) observation dict into one float32 array."""
+  parts = [np.asarray(observation[k], dtype=np.float32) for k in keys]
+  if parts[0].ndim <= 1:
+    return np.concatenate([p.reshape(-1) for p in parts])
+  return np.concatenate([p.reshape(p.shape[0], -1) for p in parts], axis=-1)
+
+
 _ACTIVATIONS = {'tanh': np.tanh, 'relu': lambda x: np.maximum(x, 0.0),
                 'elu': lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0)))}
 
@@ -51,22 +59,17 @@ class StackedPrimitives:
   def action_size(self):
     return self._layers[-1][0].shape[-1]
 
-  def flatten(self, observation):
-    """[B, D] float32 inputs from a batched or single observation dict."""
-    parts = [np.asarray(observation[k], np.float32) for k in self.obs_keys]
-    if parts[0].ndim <= 1:
-      return np.concatenate([p.reshape(-1) for p in parts])[None]
-    return np.concatenate([p.reshape(p.shape[0], -1) for p in parts], axis=-1)
-
   def actions(self, observation):
     """All K primitives' actions, [K, B, A] within [-1, 1] ([K, A] for a single observation)."""
-    flat = self.flatten(observation)
+    flat = flatten_observation(observation, self.obs_keys)
+    single = flat.ndim == 1
+    flat = flat[None] if single else flat
     x = np.clip((flat[None] - self._mean) / self._std, -self._clip, self._clip)  # [K, B, D]
     for w, b in self._layers[:-1]:
       x = self._activation(x @ w + b)
     w, b = self._layers[-1]
     out = np.clip(x @ w + b, -1.0, 1.0).astype(np.float64)
-    return out[:, 0] if np.asarray(observation[self.obs_keys[0]]).ndim <= 1 else out
+    return out[:, 0] if single else out
 
 
 def with_world_command(observation):
