@@ -13,7 +13,8 @@ setuptools.setup(
     # named `xml` would shadow the standard library). locogen_suite/models is a symlink to it, so
     # both editable and regular installs reach them as the resource package locogen_suite.models.
     # (A package_dir mapping alone is not seen by setuptools' editable finder for a subpackage.)
-    packages=['locogen_suite', 'locogen_suite.models', 'agents'],
+    packages=['locogen_suite', 'locogen_suite.models', 'agents', 'agents.adders',
+              'agents.learners', 'agents.methods', 'agents.comparison'],
     package_data={'locogen_suite.models': ['*.xml'], 'agents': ['pretrained/*.pt',
                                                                 'pretrained/*.json',
                                                                 'pretrained/*.md']},

@@ -1,7 +1,8 @@
 """locogen's agents: an Acme-style actor/learner stack in PyTorch.
 
 `load_policy(path)` returns `policy(time_step) -> action`, the signature
-`dm_control.viewer.launch(env, policy=...)` takes.
+`dm_control.viewer.launch(env, policy=...)` takes; `mpc_policy(env, **options)` returns one that
+plans with a sampling-based planner at every call instead.
 """
 
 
@@ -13,4 +14,16 @@ def load_policy(path):
   return policies.load_policy(path)
 
 
-__all__ = ['load_policy']
+def mpc_policy(env, **options):
+  """Returns a planner for `env` as `policy(time_step) -> action`: see agents/methods/planner.py.
+
+  It plans from `env.physics` (never stepping it) with the task's own reward. `options` are
+  `preset`, `proposal`, `verbose`, `report_every` and the PlannerConfig fields, such as
+  `horizon=0.5, num_samples=128`. Its `real_time_factor` and `summary()` report its speed, and
+  `close()` stops its rollout threads.
+  """
+  from agents.methods import planner  # pylint: disable=g-import-not-at-top
+  return planner.mpc_policy(env, **options)
+
+
+__all__ = ['load_policy', 'mpc_policy']

@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from agents import core
-from agents import networks
+from agents import observations
 
 
 class GaussianActor(core.Actor):
@@ -30,7 +30,7 @@ class GaussianActor(core.Actor):
 
   @torch.no_grad()
   def select_action(self, observation):
-    flat = networks.flatten_observation(observation, self._keys)
+    flat = observations.flatten(observation, self._keys)
     obs = torch.from_numpy(flat)
     if self._deterministic:
       action = self._policy(obs).numpy()

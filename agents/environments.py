@@ -1,6 +1,8 @@
 """Environment factories for training runs: small, picklable and free of torch, because every
 worker process imports this module to build its environments."""
 
+import dataclasses
+
 import locogen_suite
 
 
@@ -16,22 +18,30 @@ def command_velocity(environment):
   return {'speed': along, 'drift': abs(across)}
 
 
-def default_observation_keys(task, observation_spec):
-  """All observations; fixed-heading primitives leave out the command, so that they run
-  unchanged inside other tasks (where the command means something else)."""
+@dataclasses.dataclass(frozen=True)
+class TaskFacts:
+  """What agents need to know of a task, read from the task itself (see `task_facts`)."""
+  command: str  # What the `command` observation holds: 'heading' or 'goal'.
+  fixed_heading: object  # The world heading of a fixed-heading walk task, else None.
+  goal_radius: object  # The success radius of a goal task, else None.
+  control_timestep: float  # Seconds per agent step.
+
+
+def task_facts(domain, task, task_kwargs=None):
+  """The TaskFacts of `domain`/`task`, read off one environment built for the purpose."""
+  environment = locogen_suite.load(domain, task, task_kwargs=dict(task_kwargs or {}, random=0))
+  facts = TaskFacts(command=environment.task.COMMAND,
+                    fixed_heading=environment.task.fixed_heading,
+                    goal_radius=environment.task.goal_radius,
+                    control_timestep=environment.control_timestep())
+  environment.close()
+  return facts
+
+
+def observation_keys(facts, observation_spec):
+  """All observations; a fixed-heading task leaves out the command, so that its policy (a
+  primitive) runs unchanged inside other tasks, where the command means something else."""
   keys = tuple(observation_spec)
-  if task.startswith('walk_'):
+  if facts.fixed_heading is not None:
     keys = tuple(k for k in keys if k != 'command')
   return keys
-
-
-def make_selector_environment(domain, task, task_kwargs, seed, primitives, act_every, index):
-  """Environment `index` wrapped so that its action selects and scales one of `primitives`."""
-  from agents import primitives as primitives_lib  # pylint: disable=g-import-not-at-top
-  return primitives_lib.SelectorEnvironment(
-      make_environment(domain, task, task_kwargs, seed, index), primitives, act_every)
-
-
-def selector_info(environment):
-  """`command_velocity`, and the control steps the last selector action took."""
-  return dict(command_velocity(environment), control_steps=environment.control_steps)

@@ -2,6 +2,10 @@ r"""Evaluates a deterministic policy on a locogen task, and optionally records a
 
   python agents/evaluate.py --policy=agents/pretrained/walk_pos_x.pt --task=walk_pos_x \
       [--task_kwargs='{"heading": 0.5}'] [--episodes=20] [--seed=0] [--json=OUT] [--video=OUT.mp4]
+  python agents/evaluate.py --policy=mpc --task=goto [--mpc=horizon=0.5,num_samples=128]
+
+`--policy=mpc` is the sampling-based planner (agents/methods/planner.py), built for the evaluation
+env; `--mpc` takes its options (or `preset=NAME`), and its real-time factor joins the metrics.
 
 Metrics, averaged over episodes: return; speed along the commanded direction (m/s; for goto,
 towards the goal); sideways drift (mean |speed across the command|, m/s); fall rate (episodes
@@ -118,28 +122,54 @@ def summarize(results):
 
 
 def evaluate(policy, task, task_kwargs=None, episodes=20, seed=0, domain='locogen_ant',
-             video=None):
-  """Returns (metrics, per-episode results) of `policy` over `episodes` seeded episodes."""
+             video=None, make_policy=None):
+  """Returns (metrics, per-episode results) of `policy` over `episodes` seeded episodes.
+
+  `make_policy(env) -> policy`, when given, replaces `policy` with one built for the evaluation
+  env, as a planner must be; it is closed afterwards, and its `stats()`, if any, join the metrics.
+  """
   env = locogen_suite.load(domain, task, task_kwargs=dict(task_kwargs or {}, random=seed))
+  made = make_policy(env) if make_policy is not None else None
+  policy = made if made is not None else policy
   recorder = video_lib.Recorder(camera='top' if task == 'goto' else 0) if video else None
   try:
     results = [run_episode(policy, env, recorder) for _ in range(episodes)]
   finally:
     env.close()
+    if hasattr(made, 'close'):
+      made.close()
   if recorder is not None:
     recorder.save(video, fps=1 / env.control_timestep())
-  return summarize(results), results
+  metrics = summarize(results)
+  if hasattr(made, 'stats'):
+    metrics['policy_stats'] = made.stats()
+  return metrics, results
 
 
 FLAGS = flags.FLAGS
 
 
+def _mpc_factory(options_text):
+  """`env -> planner policy` for --policy=mpc, with the --mpc options (checked here, up front)."""
+  import agents  # pylint: disable=g-import-not-at-top
+  from agents.methods import planner  # pylint: disable=g-import-not-at-top
+  options = planner.parse_options(options_text)
+  planner.make_config(**options)  # Reports a bad option before any env is built.
+  return lambda env: agents.mpc_policy(env, verbose=True, report_every=30.0, **options)
+
+
 def main(argv):
   del argv
+  make_policy = None
   try:
-    policy = policies.load_policy(FLAGS.policy)
-  except checkpointing.CheckpointError as e:
+    if FLAGS.policy == 'mpc':
+      policy, make_policy = None, _mpc_factory(FLAGS.mpc)
+    else:
+      policy = policies.load_policy(FLAGS.policy)
+  except (checkpointing.CheckpointError, ValueError) as e:
     sys.exit(f'error: {e}')
+  if policy is None and not FLAGS.task:
+    sys.exit('error: --policy=mpc needs --task.')
   task = FLAGS.task or policy.metadata.get('task')
   if task is None:
     sys.exit('error: the policy file names no task; pass --task.')
@@ -147,17 +177,23 @@ def main(argv):
     task_kwargs = json.loads(FLAGS.task_kwargs) if FLAGS.task_kwargs else {}
     if not isinstance(task_kwargs, dict):
       raise ValueError('--task_kwargs must be a JSON object, such as {"heading": 0.5}.')
-    metrics, _ = evaluate(policy, task, task_kwargs, FLAGS.episodes, FLAGS.seed, video=FLAGS.video)
+    metrics, _ = evaluate(policy, task, task_kwargs, FLAGS.episodes, FLAGS.seed, video=FLAGS.video,
+                          make_policy=make_policy)
   except (ValueError, TypeError) as e:
     sys.exit(f'error: {e}')
   metrics.update(task=task, task_kwargs=task_kwargs, seed=FLAGS.seed, policy=FLAGS.policy)
+  if make_policy is not None:
+    metrics['mpc'] = FLAGS.mpc or ''
   print(json.dumps(metrics, indent=2))
   if FLAGS.json:
     files.write_text(FLAGS.json, json.dumps(metrics, indent=2) + '\n')
 
 
 if __name__ == '__main__':
-  flags.DEFINE_string('policy', None, 'Path of a policy file (policy.pt).', required=True)
+  flags.DEFINE_string('policy', None, 'Path of a policy file (policy.pt), or mpc for the '
+                      'sampling-based planner.', required=True)
+  flags.DEFINE_string('mpc', None, 'With --policy=mpc: planner options as NAME=VALUE,... such as '
+                      'horizon=0.5,num_samples=128 or preset=fast (agents/methods/planner.py).')
   flags.DEFINE_string('task', None, 'Task; defaults to the one the policy was trained on.')
   flags.DEFINE_string('task_kwargs', None, 'JSON object of task arguments.')
   flags.DEFINE_integer('episodes', 20, 'Episodes to run.', lower_bound=1)

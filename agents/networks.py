@@ -11,8 +11,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents import primitives
-
 ACTIVATIONS = {'tanh': nn.Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}
 
 
@@ -27,8 +25,6 @@ class NetworkConfig:
   noise_obs: float = 0.0  # sigma_eps: std of observation noise, in normalised units.
   noise_hidden: float = 0.0  # sigma_gamma: std of noise on each hidden layer's output.
   init_log_std: float = -0.5
-  # > 0 makes a `HybridPolicy`: a choice among `num_choices` and a scale, held in a 2-vector.
-  num_choices: int = 0
 
   def to_dict(self):
     return {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()}
@@ -36,13 +32,12 @@ class NetworkConfig:
   @classmethod
   def from_dict(cls, values):
     values = dict(values)
+    # Files written before the selector kept its own head size carry num_choices: 0 here.
+    if values.get('num_choices', 0) == 0:
+      values.pop('num_choices', None)
     values['obs_keys'] = tuple(values['obs_keys'])
     values['hidden'] = tuple(values['hidden'])
     return cls(**values)
-
-
-# One definition, shared with the torch-free primitives that run in environment workers.
-flatten_observation = primitives.flatten_observation
 
 
 def observation_size(observation_spec, keys):
@@ -135,74 +130,6 @@ class GaussianPolicy(nn.Module):
 
 
 _HALF_LOG_TWO_PI = 0.5 * float(np.log(2 * np.pi))
-
-
-class HybridDistribution:
-  """A categorical choice and an independent Gaussian scale; the action is [choice, scale].
-
-  `log_prob` and `entropy` return one column per part, so the learners' `.sum(-1)` gives the
-  joint log-probability and entropy, as for a diagonal Gaussian.
-  """
-
-  def __init__(self, logits, scale_mean, scale_std):
-    self.choice = torch.distributions.Categorical(logits=logits)
-    self.scale = torch.distributions.Normal(scale_mean, scale_std)
-
-  def log_prob(self, action):
-    return torch.stack([self.choice.log_prob(action[..., 0].long()),
-                        self.scale.log_prob(action[..., 1])], -1)
-
-  def entropy(self):
-    return torch.stack([self.choice.entropy(), self.scale.entropy()], -1)
-
-  def sample(self):
-    return torch.stack([self.choice.sample().to(self.scale.loc.dtype), self.scale.sample()], -1)
-
-
-class HybridPolicy(nn.Module):
-  """A policy over `num_choices` discrete options, each with a continuous scale.
-
-  One MLP gives the choice logits and the scale's mean; the scale's std is state-independent.
-  The scale's mean starts at `_INITIAL_SCALE`, so a chosen primitive starts out near full strength.
-  The deterministic action is the most likely choice with the mean scale.
-  """
-
-  _INITIAL_SCALE = 0.8
-
-  def __init__(self, config: NetworkConfig):
-    super().__init__()
-    if config.action_dim != 2 or config.num_choices < 2:
-      raise ValueError(f'A hybrid policy needs action_dim 2 and num_choices >= 2, got '
-                       f'{config.action_dim} and {config.num_choices}.')
-    self.config = config
-    self.normalizer = Normalizer(config.obs_dim)
-    self.mean = NoisyMLP(config.obs_dim, config.hidden, config.num_choices + 1, config.activation,
-                         config.noise_hidden, out_gain=0.01)
-    self.log_std = nn.Parameter(torch.full((1,), float(config.init_log_std)))
-
-  features = GaussianPolicy.features
-
-  def _heads(self, obs):
-    out = self.mean(self.features(obs))
-    return out[..., :-1], out[..., -1] + self._INITIAL_SCALE
-
-  def distribution(self, obs):
-    logits, scale = self._heads(obs)
-    return HybridDistribution(logits, scale, self.log_std.exp().expand_as(scale))
-
-  def forward(self, obs):
-    logits, scale = self._heads(obs)
-    return torch.stack([logits.argmax(-1).to(scale.dtype), scale], -1)
-
-  def sample(self, obs):
-    distribution = self.distribution(obs)
-    action = distribution.sample()
-    return action, distribution.log_prob(action).sum(-1)
-
-
-def make_policy(config: NetworkConfig):
-  """The policy module `config` describes."""
-  return HybridPolicy(config) if config.num_choices else GaussianPolicy(config)
 
 
 class ValueNetwork(nn.Module):

@@ -29,15 +29,16 @@ from agents import evaluate
 from agents import experiment
 from agents import files
 from agents import policies
+from agents import registry
+from agents import run_directory
 
 _TASKS = sorted({task for _, task in locogen_suite.ALL_TASKS})
 _DEFAULTS = experiment.TrainConfig()
 
 flags.DEFINE_enum('task', _DEFAULTS.task, _TASKS, 'Task to train on.')
-flags.DEFINE_enum('agent', _DEFAULTS.agent, experiment.AGENTS,
-                  'ppo; reinforce (the original study\'s preset); and for goto or walk: flat (ppo '
-                  'from scratch), selector (a policy over the primitives), steer (scripted, no '
-                  'training) or block_alternate (Approach 3 of the study).')
+flags.DEFINE_enum('agent', _DEFAULTS.agent, registry.names(), '; '.join(
+    f'{name}: {module.HELP}' + (f' ({"/".join(module.TASKS)})' if module.TASKS else '')
+    for name, module in registry.methods().items()) + '.')
 flags.DEFINE_string('primitives', _DEFAULTS.primitives,
                     'Folder of the primitive policies walk_pos_x.pt ... walk_neg_y.pt.')
 flags.DEFINE_integer('act_every', _DEFAULTS.act_every,
@@ -56,13 +57,16 @@ flags.DEFINE_float('noise_obs', 0.0, 'Std of training-time observation noise (si
                    lower_bound=0.0)
 flags.DEFINE_float('noise_hidden', 0.0, 'Std of training-time hidden-layer noise (sigma_gamma).',
                    lower_bound=0.0)
-flags.DEFINE_list('network', None, 'Hidden layer sizes, e.g. 64,64; default: the agent preset '
-                  '(ppo 128,128 tanh; reinforce 32,32,32 relu).')
+flags.DEFINE_list('network', None, 'Hidden layer sizes, e.g. 64,64; default: the agent\'s preset ('
+                  + '; '.join(f'{name} {"x".join(map(str, module.PRESET["hidden"]))}'
+                              for name, module in registry.methods().items()
+                              if 'hidden' in module.PRESET) + ').')
 flags.DEFINE_enum('activation', None, ['tanh', 'relu', 'elu'], 'Hidden activation.')
 flags.DEFINE_float('checkpoint_interval', _DEFAULTS.checkpoint_interval,
                    'Seconds between checkpoints.', lower_bound=1.0)
-flags.DEFINE_list('learner', [], 'Overrides of the learner config, e.g. '
-                  'learning_rate=1e-3,num_epochs=10 (fields of PPOConfig / ReinforceConfig).')
+flags.DEFINE_list('learner', [], 'Overrides of the method\'s learner config, e.g. '
+                  'learning_rate=1e-3,num_epochs=10 (fields of its config dataclass, such as '
+                  'PPOConfig).')
 flags.DEFINE_integer('eval_episodes', _DEFAULTS.eval_episodes,
                      'Deterministic evaluation episodes at the end (0 to skip).', lower_bound=0)
 
@@ -83,7 +87,7 @@ FLAGS = flags.FLAGS
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'error: unexpected arguments {argv[1:]}; flags are given as --name=value.')
-  workdir = FLAGS.workdir or os.path.join('runs', f'{FLAGS.task}_{FLAGS.agent}_s{FLAGS.seed}')
+  workdir = FLAGS.workdir or run_directory.default_path(FLAGS.task, FLAGS.agent, FLAGS.seed)
   config = experiment.TrainConfig(
       task=FLAGS.task, agent=FLAGS.agent, num_steps=FLAGS.num_steps, num_envs=FLAGS.num_envs,
       num_workers=FLAGS.num_workers, seed=FLAGS.seed, workdir=workdir, resume=FLAGS.resume,

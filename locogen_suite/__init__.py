@@ -8,6 +8,8 @@ here mirror dm_control.suite for locogen's own domains.
 from dm_control import suite as _dm_suite
 
 from locogen_suite import locogen_ant
+from locogen_suite.locogen_ant import GOAL_RADIUS
+from locogen_suite.locogen_ant import HEADINGS
 
 _DOMAINS = {'locogen_ant': locogen_ant}
 

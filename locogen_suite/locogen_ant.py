@@ -37,7 +37,7 @@ _DRIFT_MARGIN = 1.0
 
 # Goto: goals are drawn at a uniform angle and a distance uniform in this range (m).
 _GOAL_DISTANCE = (1.0, 8.0)
-_GOAL_RADIUS = 0.5  # Success: torso-to-goal horizontal distance at the end of the episode.
+GOAL_RADIUS = 0.5  # Success: torso-to-goal horizontal distance at the end of the episode.
 _APPROACH_SPEED = 1.5  # Speed towards the goal at which the approach term is 1.
 _PROXIMITY_MARGIN = 10.0  # Distance beyond the radius at which the proximity term reaches 0.
 _STILL_SPEED = 0.1  # Horizontal speeds below this count as standing still.
@@ -52,7 +52,9 @@ _NUM_JOINTS = 8
 _FREEJOINT_QPOS = 7
 _FREEJOINT_QVEL = 6
 
-_HEADINGS = {'pos_x': 0.0, 'neg_x': np.pi, 'pos_y': np.pi / 2, 'neg_y': -np.pi / 2}
+# The fixed-heading walk tasks and the world heading (radians) each walks along.
+HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': np.pi, 'walk_pos_y': np.pi / 2,
+            'walk_neg_y': -np.pi / 2}
 
 SUITE = containers.TaggedTasks()
 
@@ -91,29 +93,29 @@ def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, ra
 @SUITE.add('benchmarking')
 def walk_pos_x(**kwargs):
   """Returns the Walk task along world +x."""
-  return walk(heading=_HEADINGS['pos_x'], **kwargs)
+  return walk(heading=HEADINGS['walk_pos_x'], **kwargs)
 
 
 @SUITE.add('benchmarking')
 def walk_neg_x(**kwargs):
   """Returns the Walk task along world -x."""
-  return walk(heading=_HEADINGS['neg_x'], **kwargs)
+  return walk(heading=HEADINGS['walk_neg_x'], **kwargs)
 
 
 @SUITE.add('benchmarking')
 def walk_pos_y(**kwargs):
   """Returns the Walk task along world +y."""
-  return walk(heading=_HEADINGS['pos_y'], **kwargs)
+  return walk(heading=HEADINGS['walk_pos_y'], **kwargs)
 
 
 @SUITE.add('benchmarking')
 def walk_neg_y(**kwargs):
   """Returns the Walk task along world -y."""
-  return walk(heading=_HEADINGS['neg_y'], **kwargs)
+  return walk(heading=HEADINGS['walk_neg_y'], **kwargs)
 
 
 @SUITE.add('benchmarking')
-def goto(goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=_GOAL_RADIUS,
+def goto(goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=GOAL_RADIUS,
          time_limit=_GOTO_TIME_LIMIT, random=None, environment_kwargs=None):
   """Returns the Goto task: reach `goal=(x, y)`, drawn per episode if None, and stop there."""
   task = Goto(goal=goal, goal_distance=goal_distance, goal_radius=goal_radius, random=random)
@@ -171,60 +173,57 @@ class Physics(mujoco.Physics):
     first, second, third = self._divergence_warnings
     return bool(first.number or second.number or third.number)
 
-  def velocity_xy(self):
-    """Returns the torso's horizontal world velocity as floats (vx, vy)."""
+  def horizontal_velocity(self):
+    """Returns the torso's horizontal velocity in the world frame, as floats (vx, vy)."""
     vx, vy = self._qvel_xy.tolist()
     return vx, vy
 
   def torso_position(self):
-    """Returns the torso's world position (x, y, z)."""
+    """Returns the torso's position (x, y, z) in the world frame."""
     return self._torso_xpos.copy()
 
   def torso_height(self):
-    """Returns the torso's height as a 1-element array (a copy)."""
+    """Returns the torso's height above the floor (world z) as a 1-element array."""
     return self._torso_z.copy()
 
   def torso_orientation(self):
-    """Returns the torso's rotation matrix, flattened: where world +-x/+-y lie for the Ant."""
+    """Returns the torso's rotation matrix (torso to world frame), flattened row-major."""
     return self._torso_xmat.copy()
 
   def torso_upright(self):
-    """Returns the z-component of the torso's z-axis: 1 upright, -1 upside down."""
+    """Returns the world z-component of the torso's z-axis: 1 upright, -1 upside down."""
     return self._torso_xmat[8]
 
   def torso_yaw(self):
-    """Returns the heading of the torso's x-axis in the world plane (radians)."""
+    """Returns the heading of the torso's x-axis in the world plane (radians from world +x)."""
     return math.atan2(self._torso_xmat[3], self._torso_xmat[0])
 
-  def torso_velocity(self):
-    """Returns the torso's linear velocity in the world frame."""
+  def torso_world_velocity(self):
+    """Returns the torso's linear velocity (vx, vy, vz) in the world frame."""
     # A free joint's linear velocity is expressed in the world frame.
     return self._qvel[:3].copy()
 
   def torso_local_velocity(self):
-    """Returns the torso's linear velocity in its own frame."""
+    """Returns the torso's linear velocity in the torso frame (the `torso_velocity` observation)."""
     return self._local_velocity.copy()
 
-  def torso_angular_velocity(self):
-    """Returns the torso's angular velocity in its own frame."""
+  def torso_local_angular_velocity(self):
+    """Returns the torso's angular velocity in the torso frame (the `torso_angular_velocity`
+    observation)."""
     return self._angular_velocity.copy()
 
-  def horizontal_speed(self):
-    return math.hypot(*self.velocity_xy())
-
-  def speed_along(self, heading):
-    """Returns the torso's horizontal velocity along `heading` and across it (left positive)."""
-    return self.velocity_along(math.cos(heading), math.sin(heading))
-
   def velocity_along(self, cos, sin):
-    """`speed_along` for a heading given by its cosine and sine."""
-    vx, vy = self.velocity_xy()
+    """Returns the torso's horizontal velocity along the world direction (cos, sin), a unit
+    vector, and across it (left positive), in m/s."""
+    vx, vy = self.horizontal_velocity()
     return vx * cos + vy * sin, vy * cos - vx * sin
 
   def joint_angles(self):
+    """Returns the 8 hinge angles (radians), hips and ankles in actuator order."""
     return self._qpos[_FREEJOINT_QPOS:].copy()
 
   def joint_velocities(self):
+    """Returns the 8 hinge velocities (radians/s), in the order of `joint_angles`."""
     return self._qvel[_FREEJOINT_QVEL:].copy()
 
   def has_fallen(self):
@@ -232,13 +231,8 @@ class Physics(mujoco.Physics):
     return self._torso_xmat[8] < _FALLEN_UPRIGHT
 
   def egocentric(self, vector):
-    """Rotates a world-plane vector into the torso's yaw frame."""
-    # The torso's x-axis projected on the plane, normalised, is the yaw frame's first axis.
-    cx, sx = float(self._torso_xmat[0]), float(self._torso_xmat[3])
-    norm = math.hypot(cx, sx) or 1.0
-    cx, sx = cx / norm, sx / norm
-    x, y = vector
-    return np.array([cx * x + sx * y, cx * y - sx * x])
+    """Rotates a world-plane vector (x, y) into the torso's yaw frame."""
+    return to_yaw_frame(self._torso_xmat, vector)
 
   def goal_position(self):
     """Returns the goal's (x, y): read from the mocap body, so moving it retargets the task."""
@@ -252,7 +246,8 @@ class Physics(mujoco.Physics):
     self._goal_xy[:] = xy
 
   def goal_vector(self):
-    """Returns the horizontal vector (x, y) from the torso to the goal, in the world frame."""
+    """Returns the horizontal vector (x, y) from the torso to the goal, in the world frame, as
+    floats."""
     if self._goal_xy is None:
       raise ValueError('This model has no goal; use a goto task.')
     gx, gy = self._goal_xy.tolist()
@@ -260,7 +255,38 @@ class Physics(mujoco.Physics):
     return gx - tx, gy - ty
 
   def goal_distance(self):
+    """Returns the horizontal distance (m) from the torso to the goal."""
     return math.hypot(*self.goal_vector())
+
+
+def _yaw_axis(orientation):
+  """(cos, sin) of the yaw: the torso's x-axis projected on the plane, normalised.
+
+  `orientation` is a flattened (row-major) rotation matrix, or a batch of them.
+  """
+  orientation = np.asarray(orientation)
+  cos, sin = orientation[..., 0], orientation[..., 3]
+  norm = np.hypot(cos, sin)
+  norm = np.where(norm > 0, norm, 1.0)
+  return cos / norm, sin / norm
+
+
+def to_yaw_frame(orientation, vector):
+  """Rotates world-plane `vector`s into the yaw frame of torso `orientation`s (batched or not)."""
+  cos, sin = _yaw_axis(orientation)
+  x, y = np.asarray(vector, np.float64)[..., 0], np.asarray(vector, np.float64)[..., 1]
+  return np.stack([cos * x + sin * y, cos * y - sin * x], -1)
+
+
+def from_yaw_frame(orientation, vector):
+  """Rotates yaw-frame `vector`s (such as the `command` observation) back into the world plane.
+
+  It inverts `to_yaw_frame`, and needs only the `torso_orientation` observation, so a policy can
+  use it on any time step.
+  """
+  cos, sin = _yaw_axis(orientation)
+  x, y = np.asarray(vector, np.float64)[..., 0], np.asarray(vector, np.float64)[..., 1]
+  return np.stack([cos * x - sin * y, sin * x + cos * y], -1)
 
 
 # 1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down.
@@ -278,7 +304,16 @@ def _check_finite(name, value):
 
 
 class _AntTask(base.Task):
-  """What every Ant task shares: start pose, proprioception, action checks and termination."""
+  """What every Ant task shares: start pose, proprioception, action checks and termination.
+
+  `COMMAND` says what the `command` observation holds: 'heading' (the unit vector of a heading)
+  or 'goal' (the vector to the goal). Agents read it, and `fixed_heading` and `goal_radius`,
+  instead of keeping their own copies of these facts.
+  """
+
+  COMMAND = None
+  fixed_heading = None  # The world heading of a task that walks along one, else None.
+  goal_radius = None  # The success radius of a task with a goal, else None.
 
   def initialize_episode(self, physics):
     """Starts upright above the origin at a random yaw, with every joint at a random angle."""
@@ -315,7 +350,7 @@ class _AntTask(base.Task):
     obs['torso_height'] = physics.torso_height()
     obs['torso_orientation'] = physics.torso_orientation()
     obs['torso_velocity'] = physics.torso_local_velocity()
-    obs['torso_angular_velocity'] = physics.torso_angular_velocity()
+    obs['torso_angular_velocity'] = physics.torso_local_angular_velocity()
     obs['command'] = self.command(physics)
     return obs
 
@@ -360,6 +395,12 @@ class Walk(_AntTask):
     self._set_heading(0.0 if heading is None else heading)
     super().__init__(random=random)
 
+  COMMAND = 'heading'
+
+  @property
+  def fixed_heading(self):
+    return self._fixed_heading
+
   def _set_heading(self, heading):
     self.heading = float(heading)
     self._cos, self._sin = math.cos(self.heading), math.sin(self.heading)
@@ -381,6 +422,24 @@ class Walk(_AntTask):
     move, straight = self._move(forward), self._straight(sideways)
     return _upright_reward(physics) * (1 + 4 * move * straight) / 5
 
+  def rollout_reward(self, qpos, qvel, sensordata, goal=None):
+    """`get_reward` for batches of states, such as a planner's rollouts.
+
+    Args:
+      qpos: [..., nq] joint positions; the torso's pose is the free joint's (its first 7).
+      qvel: [..., nv] joint velocities, with the same leading dimensions.
+      sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
+      goal: Unused: walk tasks have none.
+
+    Returns:
+      [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
+    """
+    del sensordata, goal
+    vx, vy = qvel[..., 0], qvel[..., 1]
+    forward, sideways = vx * self._cos + vy * self._sin, vy * self._cos - vx * self._sin
+    move, straight = self._move.batch(forward), self._straight.batch(sideways)
+    return _upright.batch(rollout_upright(qpos)) * (1 + 4 * move * straight) / 5
+
 
 class Goto(_AntTask):
   """Walk to a goal point and stop there.
@@ -395,7 +454,7 @@ class Goto(_AntTask):
   step, so moving it (in code or by dragging it in the viewer) retargets the task.
   """
 
-  def __init__(self, goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=_GOAL_RADIUS,
+  def __init__(self, goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=GOAL_RADIUS,
                random=None):
     """Initializes a Goto task.
 
@@ -441,6 +500,8 @@ class Goto(_AntTask):
     physics.set_goal_position(goal)
     super().initialize_episode(physics)
 
+  COMMAND = 'goal'
+
   @property
   def goal_radius(self):
     return self._goal_radius
@@ -452,7 +513,8 @@ class Goto(_AntTask):
   def command_velocity(self, physics):
     """Speed towards the goal, and across that direction."""
     x, y = physics.goal_vector()
-    return physics.speed_along(math.atan2(y, x))
+    distance = math.hypot(x, y) or 1.0
+    return physics.velocity_along(x / distance, y / distance)
 
   def success(self, physics):
     """Whether the torso is within the goal radius (success when true at the episode's end)."""
@@ -461,9 +523,51 @@ class Goto(_AntTask):
   def get_reward(self, physics):
     gx, gy = physics.goal_vector()
     distance = math.hypot(gx, gy)
-    vx, vy = physics.velocity_xy()
+    vx, vy = physics.horizontal_velocity()
     towards = (vx * gx + vy * gy) / max(distance, 1e-6)
     arrived = self._arrived(distance)
     shaped = (self._proximity(distance) + arrived * self._still(math.hypot(vx, vy)) +
               (1 - arrived) * self._approach(towards))
     return _upright_reward(physics) * shaped / 2
+
+  def rollout_reward(self, qpos, qvel, sensordata, goal):
+    """`get_reward` for batches of states, such as a planner's rollouts.
+
+    Args:
+      qpos: [..., nq] joint positions; the torso's pose is the free joint's (its first 7).
+      qvel: [..., nv] joint velocities, with the same leading dimensions.
+      sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
+      goal: [..., 2] goal (x, y), broadcast against the states. It is an argument because
+        rollouts do not carry the mocap goal (mujoco's full physics state leaves it out).
+
+    Returns:
+      [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
+    """
+    del sensordata
+    if goal is None:
+      raise ValueError('Goto rewards need the goal.')
+    goal = np.asarray(goal, np.float64)
+    # A free body's world position is its joint's position.
+    gx, gy = goal[..., 0] - qpos[..., 0], goal[..., 1] - qpos[..., 1]
+    distance = np.hypot(gx, gy)
+    vx, vy = qvel[..., 0], qvel[..., 1]
+    towards = (vx * gx + vy * gy) / np.maximum(distance, 1e-6)
+    arrived = self._arrived.batch(distance)
+    shaped = (self._proximity.batch(distance) + arrived * self._still.batch(np.hypot(vx, vy)) +
+              (1 - arrived) * self._approach.batch(towards))
+    return _upright.batch(rollout_upright(qpos)) * shaped / 2
+
+
+def rollout_upright(qpos):
+  """`Physics.torso_upright` for batches of qpos [..., nq], from the free joint's quaternion.
+
+  Rollouts return states but no body poses. The world z-component of the torso's z-axis is
+  entry (2, 2) of the rotation matrix of the normalised quaternion (w, x, y, z), as MuJoCo forms it.
+  """
+  w, x, y, z = (qpos[..., 3 + i] for i in range(4))
+  return (w * w - x * x - y * y + z * z) / (w * w + x * x + y * y + z * z)
+
+
+def rollout_fallen(qpos):
+  """`Physics.has_fallen` for batches of qpos [..., nq]: the torso's z-axis below the horizon."""
+  return rollout_upright(qpos) < _FALLEN_UPRIGHT

@@ -18,9 +18,9 @@ from agents import counting
 from agents import environment_loop
 from agents import environments
 from agents import networks
-from agents import on_policy
+from agents.learners import on_policy
 from agents import policies
-from agents import ppo
+from agents.learners import ppo
 from agents import vector_env
 import agents
 from tests import fake_envs

@@ -153,7 +153,7 @@ _COMPARE = os.path.join(_REPO, 'agents', 'compare.py')
 
 
 @pytest.mark.parametrize('args, expected', [
-    (['--task=walk_pos_x', '--agent=selector'], 'runs on the general tasks'),
+    (['--task=walk_pos_x', '--agent=selector'], 'runs on the tasks'),
     (['--task=goto', '--agent=selector', '--primitives=/nonexistent'], 'Missing primitive'),
     (['--task=goto', '--agent=block_alternate', '--learner=regression_target=median'],
      'regression_target must be one of'),

@@ -13,16 +13,20 @@ import agents
 import locogen_suite
 from agents import actors
 from agents import adders
-from agents import block_alternate
 from agents import checkpointing
-from agents import compare
 from agents import environment_loop
-from agents import experiment
 from agents import networks
+from agents import observations
 from agents import policies
-from agents import ppo
 from agents import primitives
+from agents import run_directory
 from agents import vector_env
+from agents.comparison import protocols
+from agents.learners import ppo
+from agents.methods import block_alternate
+from agents.methods import selector
+from agents.methods import selector_environment
+from agents.methods import steer
 
 
 def _ant_policy(seed, hidden=(16, 16)):
@@ -45,12 +49,12 @@ def _primitive_files(tmp_path):
   folder = tmp_path / 'primitives'
   for i, task in enumerate(primitives.PRIMITIVE_TASKS):
     policies.save_policy(str(folder / f'{task}.pt'), _ant_policy(i).policy, {'task': task})
-  return policies.primitive_paths(str(folder))
+  return policies.primitive_paths(str(folder), primitives.PRIMITIVE_TASKS)
 
 
 def test_stacked_primitives_match_each_policy_in_one_pass():
   functions = {f'p{i}': _ant_policy(i) for i in range(3)}
-  stacked = policies.stack(functions)
+  stacked = primitives.StackedPrimitives.from_policies(functions)
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 1})
   single = env.reset().observation
   batch = {k: np.stack([v, v * 0.5]) for k, v in single.items()}
@@ -62,26 +66,26 @@ def test_stacked_primitives_match_each_policy_in_one_pass():
 
 def test_stack_refuses_mixed_architectures():
   with pytest.raises(ValueError, match='one architecture'):
-    policies.stack({'a': _ant_policy(0), 'b': _ant_policy(1, hidden=(8,))})
+    primitives.StackedPrimitives.from_policies({'a': _ant_policy(0), 'b': _ant_policy(1, hidden=(8,))})
 
 
 @pytest.mark.parametrize('action, expected', [
     ([0, 0.7], (None, 0.7)), ([1, 0.7], (0, 0.7)), ([4, 0.2], (3, 0.2)),
     ([3.6, 1.5], (3, 1.0)), ([-2, -1], (None, 0.0)), ([9, 0.5], (3, 0.5))])
 def test_selector_action_decoding(action, expected):
-  assert primitives.decode(np.array(action, float), 4) == expected
+  assert selector_environment.decode(np.array(action, float), 4) == expected
 
 
 def test_compose_scales_the_chosen_primitive_and_do_nothing_is_zero():
   actions = np.arange(4 * 8, dtype=float).reshape(4, 8) / 32
-  np.testing.assert_array_equal(primitives.compose(actions, [2, 0.5]), 0.5 * actions[1])
-  np.testing.assert_array_equal(primitives.compose(actions, [0, 1.0]), np.zeros(8))
+  np.testing.assert_array_equal(selector_environment.compose(actions, [2, 0.5]), 0.5 * actions[1])
+  np.testing.assert_array_equal(selector_environment.compose(actions, [0, 1.0]), np.zeros(8))
 
 
 def _selector_env(primitive_files, act_every, **task_kwargs):
-  stacked = policies.stack({t: policies.load_policy(p) for t, p in primitive_files.items()})
+  stacked = primitives.StackedPrimitives.from_policies({t: policies.load_policy(p) for t, p in primitive_files.items()})
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs=dict(task_kwargs, random=0))
-  return primitives.SelectorEnvironment(env, stacked, act_every), env, stacked
+  return selector_environment.SelectorEnvironment(env, stacked, act_every), env, stacked
 
 
 def test_selector_environment_holds_each_choice_for_act_every_steps(primitive_files):
@@ -114,8 +118,8 @@ def test_selector_environment_ends_inside_a_hold(primitive_files):
 
 
 def test_hybrid_policy_log_prob_and_deterministic_action():
-  config = networks.NetworkConfig(('x',), 3, 2, hidden=(8,), num_choices=5)
-  policy = networks.HybridPolicy(config)
+  config = networks.NetworkConfig(('x',), 3, 2, hidden=(8,))
+  policy = selector.HybridPolicy(config, num_choices=5)
   obs = torch.randn(6, 3)
   action, log_prob = policy.sample(obs)
   distribution = policy.distribution(obs)
@@ -140,7 +144,7 @@ class _ChoiceEnv(dm_env.Environment):
     if self._t >= 4:
       return self.reset()
     self._t += 1
-    choice, scale = primitives.decode(action, 4)
+    choice, scale = selector_environment.decode(action, 4)
     reward = float(np.clip(scale, 0, 1)) if choice == 2 else 0.0
     step = dm_env.truncation if self._t >= 4 else dm_env.transition
     return step(reward, {'x': np.zeros(1)})
@@ -157,9 +161,10 @@ def test_ppo_trains_a_hybrid_policy_to_pick_and_scale():
   config = ppo.PPOConfig(rollout_length=8, num_epochs=4, num_minibatches=2, learning_rate=3e-3,
                          reward_scale=1.0, anneal_learning_rate=False)
   adder = adders.RolloutAdder(config.rollout_length)
-  network = networks.NetworkConfig(('x',), 1, 2, hidden=(16,), num_choices=5)
-  learner = ppo.PPOLearner(network, adder, config)
-  actor = actors.GaussianActor(networks.make_policy(network), learner, adder,
+  network = networks.NetworkConfig(('x',), 1, 2, hidden=(16,))
+  make_policy = lambda config: selector.HybridPolicy(config, num_choices=5)
+  learner = ppo.PPOLearner(network, adder, config, make_policy=make_policy)
+  actor = actors.GaussianActor(make_policy(network), learner, adder,
                                action_spec=_ChoiceEnv().action_spec())
   actor.update()
   from agents import agent as agent_lib  # pylint: disable=g-import-not-at-top
@@ -171,12 +176,11 @@ def test_ppo_trains_a_hybrid_policy_to_pick_and_scale():
 
 
 def test_selector_and_steer_files_load_as_goto_policies(primitive_files, tmp_path):
-  network = networks.NetworkConfig(('joint_angles', 'command'), 10, 2, hidden=(8,),
-                                   num_choices=5)
+  network = networks.NetworkConfig(('joint_angles', 'command'), 10, 2, hidden=(8,))
   path = str(tmp_path / 'runs' / 'selector.pt')
-  policies.save_selector(path, networks.HybridPolicy(network), primitive_files, act_every=2)
+  selector.save(path, selector.HybridPolicy(network, num_choices=5), primitive_files, act_every=2)
   steer_path = str(tmp_path / 'steer.pt')
-  policies.save_steer(steer_path, primitive_files, goal_radius=0.5)
+  steer.save(steer_path, primitive_files, goal_radius=0.5)
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
   for loaded in (policies.load_policy(path), policies.load_policy(steer_path)):
     timestep = env.reset()
@@ -187,26 +191,26 @@ def test_selector_and_steer_files_load_as_goto_policies(primitive_files, tmp_pat
 
 
 def test_selector_file_refuses_a_replaced_primitive(primitive_files, tmp_path):
-  network = networks.NetworkConfig(('joint_angles',), 8, 2, hidden=(8,), num_choices=5)
+  network = networks.NetworkConfig(('joint_angles',), 8, 2, hidden=(8,))
   path = str(tmp_path / 'selector.pt')
-  policies.save_selector(path, networks.HybridPolicy(network), primitive_files, act_every=2)
+  selector.save(path, selector.HybridPolicy(network, num_choices=5), primitive_files, act_every=2)
   policies.save_policy(primitive_files['walk_neg_y'], _ant_policy(9).policy)
   with pytest.raises(checkpointing.CheckpointError, match='SHA-256'):
     policies.load_policy(path)
 
 
 def test_selector_function_holds_its_choice(primitive_files, tmp_path):
-  network = networks.NetworkConfig(('joint_angles',), 8, 2, hidden=(8,), num_choices=5)
+  network = networks.NetworkConfig(('joint_angles',), 8, 2, hidden=(8,))
   path = str(tmp_path / 'selector.pt')
-  policies.save_selector(path, networks.HybridPolicy(network), primitive_files, act_every=3)
-  selector = policies.load_policy(path)
+  selector.save(path, selector.HybridPolicy(network, num_choices=5), primitive_files, act_every=3)
+  loaded = policies.load_policy(path)
   calls = []
-  select = selector.select
-  selector.select = lambda observation: calls.append(1) or select(observation)
+  select = loaded.select
+  loaded.select = lambda observation: calls.append(1) or select(observation)
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
   timestep = env.reset()
   for _ in range(7):
-    timestep = env.step(selector(timestep))
+    timestep = env.step(loaded(timestep))
   assert len(calls) == 3  # Steps 0, 3 and 6.
 
 
@@ -214,11 +218,11 @@ def test_direction_policy_walks_at_the_goal_and_stops_inside_the_radius():
   function = _ant_policy(0)
   general = networks.GaussianPolicy(networks.NetworkConfig(
       function.obs_keys + ('command',), function.policy.config.obs_dim + 2, 8, hidden=(8,)))
-  directed = policies.PolicyFunction(general, {'command': 'direction', 'stop_radius': 0.5})
+  directed = policies.StopAtGoal(policies.PolicyFunction(general, {}), radius=0.5)
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0, 'goal': (4, 3)})
   timestep = env.reset()
   unit = dict(timestep.observation, command=timestep.observation['command'] / 5.0)
-  np.testing.assert_allclose(directed(timestep), directed.actions(unit))
+  np.testing.assert_allclose(directed(timestep), directed.policy.actions(unit))
   env.physics.set_goal_position(env.physics.torso_position()[:2] + [0.3, 0.2])
   near = timestep._replace(observation=env.task.get_observation(env.physics))
   np.testing.assert_array_equal(directed(near), np.zeros(8))
@@ -260,13 +264,15 @@ def _penalised_primitive_action(weight, general_action):
                          reward_scale=1.0, anneal_learning_rate=False)
   adder = adders.RolloutAdder(config.rollout_length)
   learner = ppo.PPOLearner(networks.NetworkConfig(('x',), 1, 1, hidden=(8,)), adder, config)
-  actor = block_alternate.PenalizedActor(learner.policy, general, weight, variable_source=learner,
-                                         adder=adder, action_spec=_BanditEnv().action_spec())
+  recorder, _ = block_alternate.penalized_adder(adder, learner.policy, general, weight, 'mean',
+                                                capacity=40_000)
+  actor = actors.GaussianActor(learner.policy, variable_source=learner, adder=recorder,
+                               action_spec=_BanditEnv().action_spec())
   from agents import agent as agent_lib  # pylint: disable=g-import-not-at-top
   env = vector_env.BatchedEnvironment(_BanditEnv, 16)
   loop = environment_loop.EnvironmentLoop(env, agent_lib.Agent(actor, learner, adder))
   loop.run(num_steps=4000)
-  inputs, targets = actor.data()
+  inputs, targets = recorder.data()
   assert inputs.shape[1] == 3 and len(inputs) == len(targets)  # pi's inputs include the command.
   with torch.no_grad():
     return float(learner.policy(torch.zeros(1, 1))[0, 0])
@@ -301,27 +307,27 @@ def test_block_alternate_settings_are_checked():
     block_alternate.BlockAlternateConfig(regression_target='median').validate()
   defaults = block_alternate.BlockAlternateConfig()
   with pytest.raises(ValueError, match='Unknown BlockAlternateConfig field'):
-    experiment.override(defaults, {'lambda': '1'})
-  assert experiment.override(defaults, {'general_hidden': '64x32'}).general_hidden == (64, 32)
+    run_directory.override(defaults, {'lambda': '1'})
+  assert run_directory.override(defaults, {'general_hidden': '64x32'}).general_hidden == (64, 32)
 
 
 def test_compare_rows_cover_their_sets_with_enough_episodes():
-  compass = compare.episodes_of('compass', 100, 0)
+  compass = protocols.episodes_of('compass', 100, 0, 0.05)
   assert len(compass) >= 100 and len({e[2] for e in compass}) == 8
-  headings = compare.episodes_of('headings', 100, 0)
+  headings = protocols.episodes_of('headings', 100, 0, 0.05)
   assert len(headings) >= 100 and len({e[2] for e in headings}) == 24
-  far = compare.episodes_of('far', 100, 0)
+  far = protocols.episodes_of('far', 100, 0, 0.05)
   assert far[0][0]['goal_distance'] == (8.0, 12.0)
 
 
 def test_heading_error_of_known_paths():
-  assert compare.heading_error([[0, 0], [1, 1]], np.pi / 4) == pytest.approx(0)
-  assert compare.heading_error([[0, 0], [-1, 0]], 0.0) == pytest.approx(np.pi)
-  assert compare.heading_error([[0, 0], [0, -2]], np.pi * 2) == pytest.approx(np.pi / 2)
+  assert protocols.heading_error([[0, 0], [1, 1]], np.pi / 4) == pytest.approx(0)
+  assert protocols.heading_error([[0, 0], [-1, 0]], 0.0) == pytest.approx(np.pi)
+  assert protocols.heading_error([[0, 0], [0, -2]], np.pi * 2) == pytest.approx(np.pi / 2)
 
 
 def test_moving_goal_row_jumps_the_goal_twice():
-  [(kwargs, jump, _)] = compare.episodes_of('moving', 1, 0)
+  [(kwargs, jump, _)] = protocols.episodes_of('moving', 1, 0, 0.05)
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs=dict(kwargs, random=0))
   env.reset()
   goals = []
@@ -364,8 +370,8 @@ def test_world_command_is_the_goal_vector_in_the_world_frame():
   timestep = env.reset()
   for _ in range(30):  # Turn and tilt the torso a little.
     timestep = env.step(np.random.RandomState(0).uniform(-1, 1, 8))
-  observation = primitives.with_world_command(timestep.observation)
+  observation = observations.with_world_command(timestep.observation)
   np.testing.assert_allclose(observation['world_command'], env.physics.goal_vector(), atol=1e-6)
-  batch = primitives.with_world_command({k: np.stack([v, v]) for k, v in
+  batch = observations.with_world_command({k: np.stack([v, v]) for k, v in
                                          timestep.observation.items()})
   assert batch['world_command'].shape == (2, 2)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import locogen_suite
-from agents import steer
+from agents.methods import steer
 
 
 def _observation(yaw, goal_vector_world):
@@ -21,7 +21,7 @@ def _constant(value):
   return lambda time_step: np.full(8, value)
 
 
-_PRIMITIVES = {name: _constant(i + 1) for i, name in enumerate(steer.PRIMITIVE_HEADINGS)}
+_PRIMITIVES = {name: _constant(i + 1) for i, name in enumerate(locogen_suite.HEADINGS)}
 
 
 @pytest.mark.parametrize('yaw', [0.0, 1.0, -2.5])

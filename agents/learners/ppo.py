@@ -12,7 +12,8 @@ import dataclasses
 
 import torch
 
-from agents import on_policy
+from agents import networks
+from agents.learners import on_policy
 
 
 @dataclasses.dataclass
@@ -39,10 +40,11 @@ class PPOConfig:
 class PPOLearner(on_policy.OnPolicyLearner):
   """Runs `num_epochs` passes of minibatch PPO over each rollout."""
 
-  def __init__(self, network_config, dataset, config=PPOConfig(), seed=0, total_updates=None):
+  def __init__(self, network_config, dataset, config=PPOConfig(), seed=0, total_updates=None,
+               make_policy=networks.GaussianPolicy):
     super().__init__(network_config, dataset, config.learning_rate, config.discount,
                      config.gae_lambda, seed, config.reward_scale,
-                     total_updates if config.anneal_learning_rate else None)
+                     total_updates if config.anneal_learning_rate else None, make_policy)
     self.config = config
 
   def step(self):

@@ -10,7 +10,8 @@ import dataclasses
 
 import torch
 
-from agents import on_policy
+from agents import networks
+from agents.learners import on_policy
 
 
 @dataclasses.dataclass
@@ -26,9 +27,11 @@ class ReinforceConfig:
 
 class ReinforceLearner(on_policy.OnPolicyLearner):
 
-  def __init__(self, network_config, dataset, config=ReinforceConfig(), seed=0):
+  def __init__(self, network_config, dataset, config=ReinforceConfig(), seed=0,
+               make_policy=networks.GaussianPolicy):
     # lambda = 1: advantages are Monte Carlo returns minus the baseline.
-    super().__init__(network_config, dataset, config.learning_rate, config.discount, 1.0, seed)
+    super().__init__(network_config, dataset, config.learning_rate, config.discount, 1.0, seed,
+                     make_policy=make_policy)
     self.config = config
 
   def step(self):

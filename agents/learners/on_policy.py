@@ -6,6 +6,7 @@ from torch import nn
 
 from agents import core
 from agents import networks
+from agents import observations
 
 
 def generalized_advantages(rewards, values, next_values, discounts, next_last, gamma, lam):
@@ -30,13 +31,17 @@ def explained_variance(predicted, target):
 
 
 class OnPolicyLearner(core.Learner):
-  """Holds a policy, a value network and their optimiser; reads rollouts from `dataset`."""
+  """Holds a policy, a value network and their optimiser; reads rollouts from `dataset`.
+
+  `make_policy(network_config)` builds the policy module: any module with a `normalizer`,
+  `distribution(obs)` and `sample(obs)`, such as `networks.GaussianPolicy` (the default).
+  """
 
   def __init__(self, network_config, dataset, learning_rate, discount, gae_lambda, seed=0,
-               reward_scale=1.0, total_updates=None):
+               reward_scale=1.0, total_updates=None, make_policy=networks.GaussianPolicy):
     torch.manual_seed(seed)
     self.network_config = network_config
-    self.policy = networks.make_policy(network_config)
+    self.policy = make_policy(network_config)
     self.value = networks.ValueNetwork(network_config, self.policy.normalizer)
     self.optimizer = torch.optim.Adam(
         list(self.policy.parameters()) + list(self.value.parameters()), lr=learning_rate, eps=1e-5)
@@ -60,7 +65,7 @@ class OnPolicyLearner(core.Learner):
     self._dataset.reset()
     as_tensor = lambda k: torch.from_numpy(np.asarray(data[k]))
     obs, valid = as_tensor('observation'), as_tensor('valid')
-    bootstrap = torch.from_numpy(networks.flatten_observation(
+    bootstrap = torch.from_numpy(observations.flatten(
         data['bootstrap_observation'], self.network_config.obs_keys))
     with torch.no_grad():
       values = self.value(obs)

@@ -1,0 +1,200 @@
+"""Runs controllers on the protocols' episodes, keeps per-method results, and makes the table."""
+
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from agents import evaluate
+from agents import files
+from agents import policies
+from agents import primitives
+from agents.comparison import protocols
+import locogen_suite
+
+# The goto rows, over which the fall rate is counted.
+GOTO_ROWS = tuple(p.name for p in protocols.PROTOCOLS if p.goto_rows)
+
+
+def load(policy_path):
+  import torch  # pylint: disable=g-import-not-at-top
+  torch.set_num_threads(1)  # Small networks: extra threads only contend with the other workers.
+  return policies.load_policy(policy_path)
+
+
+def _goto(domain, kwargs):
+  return locogen_suite.load(domain, 'goto', task_kwargs=kwargs)
+
+
+def run_row(policy_path, row, episodes, seed, domain='locogen_ant'):
+  """Runs one controller on one protocol; returns (summary metrics, per-episode records)."""
+  policy = load(policy_path)
+  protocol = protocols.get(row)
+  probe = _goto(domain, {})
+  radius, timestep = probe.task.goal_radius, probe.control_timestep()
+  probe.close()
+  records, envs = [], {}
+  for kwargs, before_step, label in protocols.episodes_of(row, episodes, seed, timestep):
+    # One environment per distinct set of arguments, seeded in order of first use: its episodes
+    # (starts and goals) are the same for every method, and the model is compiled once.
+    key = repr(sorted(kwargs.items()))
+    if key not in envs:
+      envs[key] = _goto(domain, dict(kwargs, random=seed + len(envs)))
+    result = evaluate.run_episode(policy, envs[key], before_step=before_step)
+    result['label'] = label
+    if protocol.jumps:  # Time to reach and efficiency of the last leg, after the last jump.
+      last = int(round(protocol.jumps[-1] / timestep))
+      if len(result['distances']) > last + 1:
+        leg = evaluate.goal_metrics(result['path'][last:], result['distances'][last:], radius,
+                                    timestep)
+      else:  # It fell before the last jump.
+        leg = {'time_to_reach': None, 'path_efficiency': 0.0}
+      result.update(time_to_reach=leg['time_to_reach'], path_efficiency=leg['path_efficiency'])
+    if protocol.carrot:
+      result['heading_error'] = protocols.heading_error(result['path'], label)
+    records.append(result)
+  for env in envs.values():
+    env.close()
+  metrics = evaluate.summarize(records)
+  if protocol.carrot:
+    metrics.update(_heading_metrics(records, protocol.directions))
+  keep = ('label', 'success', 'final_distance', 'start_distance', 'fell', 'speed',
+          'heading_error')
+  paths = [r['path'][::5].round(3).tolist() for r in records]
+  return metrics, [dict({k: r[k] for k in keep if k in r}, path=p)
+                   for r, p in zip(records, paths)]
+
+
+def _heading_metrics(records, headings):
+  """Speed and error per heading, and at and between the primitives' own headings."""
+  by_heading = {h: [r for r in records if r['label'] == h] for h in headings}
+  speed = {h: float(np.mean([r['speed'] for r in rs])) for h, rs in by_heading.items()}
+  error = {h: float(np.degrees(np.mean([r['heading_error'] for r in rs])))
+           for h, rs in by_heading.items()}
+  own = [math.atan2(math.sin(h), math.cos(h)) for h in locogen_suite.HEADINGS.values()]
+  trained = [h for h in headings
+             if min(abs(math.remainder(h - o, 2 * math.pi)) for o in own) < 1e-6]
+  between = [h for h in headings if h not in trained]
+  return dict(
+      mean_heading_error_deg=float(np.degrees(np.mean([r['heading_error'] for r in records]))),
+      worst_heading_speed=min(speed.values()),
+      speed_at_primitive_headings=float(np.mean([speed[h] for h in trained])),
+      speed_between_primitive_headings=float(np.mean([speed[h] for h in between])),
+      error_deg_at_primitive_headings=float(np.mean([error[h] for h in trained])),
+      error_deg_between_primitive_headings=float(np.mean([error[h] for h in between])),
+      speed_by_heading_deg={int(round(np.degrees(h))): v for h, v in speed.items()},
+      error_deg_by_heading_deg={int(round(np.degrees(h))): v for h, v in error.items()})
+
+
+def job(args):
+  """One (method, row) job for a process pool."""
+  method, path, row, episodes, seed, domain = args
+  metrics, records = run_row(path, row, episodes, seed, domain)
+  return method, row, metrics, records
+
+
+def _goto_timesteps(domain, count=200):
+  """`count` MID time steps of a goto episode under the zero action."""
+  env = _goto(domain, {'random': 0})
+  timestep = env.reset()
+  timesteps = []
+  for _ in range(count):
+    timesteps.append(timestep)
+    timestep = env.step(np.zeros(env.action_spec().shape))
+  env.close()
+  return [t._replace(step_type=timesteps[1].step_type) for t in timesteps]
+
+
+def runtime_cost(policy_path, calls=2000, domain='locogen_ant'):
+  """Mean wall time (microseconds) of one `policy(time_step)` call on goto observations."""
+  policy = load(policy_path)
+  timesteps = _goto_timesteps(domain)
+  start = time.perf_counter()
+  for i in range(calls):
+    policy(timesteps[i % len(timesteps)])
+  return 1e6 * (time.perf_counter() - start) / calls
+
+
+def stacking_costs(primitive_paths, calls=2000, domain='locogen_ant'):
+  """Microseconds per step of evaluating 1 and all K primitives as stacked numpy weights."""
+  loaded = {task: load(path) for task, path in primitive_paths.items()}
+  observation = _goto_timesteps(domain, 1)[0].observation
+  costs = {}
+  for label, chosen in (('1 primitive, stacked', dict(list(loaded.items())[:1])),
+                        (f'{len(loaded)} primitives, stacked', loaded)):
+    stacked = primitives.StackedPrimitives.from_policies(chosen)
+    start = time.perf_counter()
+    for _ in range(calls):
+      stacked.actions(observation)
+    costs[label] = 1e6 * (time.perf_counter() - start) / calls
+  return costs
+
+
+def fmt(value, spec='.2f'):
+  return '-' if value is None or (isinstance(value, float) and math.isnan(value)) else \
+      format(value, spec)
+
+
+def table(results, costs, names=None):
+  """The markdown table of every method's rows; `names` are the methods' displayed names."""
+  names = names or {}
+  lines = ['| method | train success | train final dist (m) | train time to reach (s) | '
+           'train path eff. | far success | compass success | moving success | fall rate (all '
+           'goto rows) | heading speed (m/s) | heading error (deg) | cost (us/step) |',
+           '|' + '---|' * 12]
+  for method, rows in results.items():
+    goto = [rows[r] for r in GOTO_ROWS if r in rows]
+    falls = (sum(m['fall_rate'] * m['episodes'] for m in goto) / sum(m['episodes'] for m in goto)
+             if goto else None)
+    get = lambda row, key: rows.get(row, {}).get(key)
+    lines.append('| ' + ' | '.join([
+        names.get(method, method), fmt(get('train', 'success_rate'), '.0%'),
+        fmt(get('train', 'mean_final_distance')), fmt(get('train', 'mean_time_to_reach')),
+        fmt(get('train', 'mean_path_efficiency')), fmt(get('far', 'success_rate'), '.0%'),
+        fmt(get('compass', 'success_rate'), '.0%'), fmt(get('moving', 'success_rate'), '.0%'),
+        fmt(falls, '.1%'), fmt(get('headings', 'mean_speed')),
+        fmt(get('headings', 'mean_heading_error_deg'), '.1f'),
+        fmt(costs.get(method), '.0f')]) + ' |')
+  return '\n'.join(lines)
+
+
+class ResultStore:
+  """One JSON per controller in OUT/methods/, to keep beside its policy file, and the records
+  that `--reuse` and the plots need, valid for one policy file (by SHA-256), seed and count."""
+
+  def __init__(self, out, seed, episodes):
+    self._folder = os.path.join(out, 'methods')
+    self._seed, self._episodes = seed, episodes
+
+  def path(self, method, suffix='.json'):
+    return os.path.join(self._folder, method + suffix)
+
+  def save(self, method, policy_path, digest, rows, records, cost=None):
+    summary = {'method': method, 'policy': policy_path, 'policy_sha256': digest,
+               'seed': self._seed, 'episodes_per_row': self._episodes, 'rows': rows,
+               'cost_us_per_step': cost}
+    files.write_text(self.path(method, '.records.json'),
+                     json.dumps(dict(summary, plot_records=_plot_records(records))) + '\n')
+    files.write_text(self.path(method), json.dumps(summary, indent=2) + '\n')
+
+  def saved(self, method, digest):
+    """The saved results of `method` if they are for this policy file, seed and episode count."""
+    try:
+      with open(self.path(method, '.records.json')) as f:
+        saved = json.load(f)
+    except (OSError, ValueError):
+      return None
+    same = (saved.get('policy_sha256') == digest and saved.get('seed') == self._seed and
+            saved.get('episodes_per_row') == self._episodes and
+            set(saved['rows']) == set(protocols.ROWS))
+    return saved if same else None
+
+
+def _plot_records(records):
+  """What the plots need of each episode: compass paths, and start distance and success."""
+  keep = {'compass': ('label', 'success', 'fell', 'path'),
+          'train': ('start_distance', 'success'), 'far': ('start_distance', 'success')}
+  return {row: [{k: r[k] for k in keys} for r in records.get(row, [])]
+          for row, keys in keep.items()}

@@ -1,0 +1,30 @@
+"""`ppo`: one Gaussian policy trained with PPO on the task; the primitives are trained so."""
+
+from agents import adders
+from agents import training
+from agents.learners import ppo
+
+NAME = 'ppo'
+HELP = 'PPO on the task (how the primitives are trained)'
+TASKS = None
+PRESET = dict(hidden=(128, 128), activation='tanh')
+POLICY_KINDS = {}
+CONTROLLERS = {}
+
+
+def learner_factory(config, make_policy=None):
+  """`make_learner` for `training.train_on_policy`: PPO with its learning rate annealed to 0
+  over the run's budget of control steps."""
+  def make_learner(network, learner_config, control_steps_per_step):
+    adder = adders.RolloutAdder(learner_config.rollout_length)
+    steps_per_update = learner_config.rollout_length * config.num_envs * control_steps_per_step
+    extra = {} if make_policy is None else {'make_policy': make_policy}
+    learner = ppo.PPOLearner(network, adder, learner_config, seed=config.seed,
+                             total_updates=max(1, config.num_steps // steps_per_update), **extra)
+    return learner, adder
+  return make_learner
+
+
+def train(config, run, progress=True):
+  return training.train_on_policy(config, run, run.settings(ppo.PPOConfig()),
+                                  learner_factory(config), progress)

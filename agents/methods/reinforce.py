@@ -1,0 +1,21 @@
+"""`reinforce`: the original study's method, REINFORCE with a value baseline, and its settings."""
+
+from agents import adders
+from agents import training
+from agents.learners import reinforce
+
+NAME = 'reinforce'
+HELP = 'REINFORCE with the original study\'s settings'
+TASKS = None
+PRESET = dict(hidden=(32, 32, 32), activation='relu')
+POLICY_KINDS = {}
+CONTROLLERS = {}
+
+
+def train(config, run, progress=True):
+  def make_learner(network, learner_config, unused_control_steps):
+    # One update per batch of `batch_size` steps, over all environments.
+    adder = adders.RolloutAdder(max(1, learner_config.batch_size // config.num_envs))
+    return reinforce.ReinforceLearner(network, adder, learner_config, seed=config.seed), adder
+  return training.train_on_policy(config, run, run.settings(reinforce.ReinforceConfig()),
+                                  make_learner, progress)

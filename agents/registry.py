@@ -1,0 +1,88 @@
+"""The methods `run.py --agent=NAME` knows, and what each one declares.
+
+A method is one module in `agents/methods/` (or anywhere on the path) with:
+  NAME          its --agent name;
+  HELP          one line for run.py's --help;
+  TASKS         the tasks it trains on (None: any);
+  PRESET        TrainConfig fields it changes by default, e.g. {'hidden': (64, 64)};
+  POLICY_KINDS  {kind: load(path, state)}: the policy-file kinds it writes and their loaders
+                (a plain 'gaussian' file needs none: `policies` reads it);
+  CONTROLLERS   {label: file name}: its committed controllers, which compare.py runs when the
+                file is in --pretrained;
+  train(config, run, progress) -> the path of the policy file it wrote.
+Adding a method is one module and one line in `_MODULES`. Methods kept outside this repository
+are named in the environment variable LOCOGEN_METHODS (comma-separated module names), so that
+run.py, evaluate.py and compare.py find them without being edited.
+
+Modules are imported on first use, so that importing `agents` (as environment workers do) costs
+nothing.
+"""
+
+import importlib
+import os
+
+_MODULES = (
+    'agents.methods.ppo',
+    'agents.methods.reinforce',
+    'agents.methods.flat',
+    'agents.methods.selector',
+    'agents.methods.steer',
+    'agents.methods.block_alternate',
+)
+EXTRA_METHODS_VARIABLE = 'LOCOGEN_METHODS'
+_REQUIRED = ('NAME', 'HELP', 'TASKS', 'PRESET', 'POLICY_KINDS', 'CONTROLLERS', 'train')
+
+_methods = None
+
+
+def _module_names():
+  extra = os.environ.get(EXTRA_METHODS_VARIABLE, '')
+  return _MODULES + tuple(name.strip() for name in extra.split(',') if name.strip())
+
+
+def methods():
+  """{name: module} of every registered method, in registration order."""
+  global _methods
+  if _methods is None:
+    found = {}
+    for module_name in _module_names():
+      module = importlib.import_module(module_name)
+      missing = [attribute for attribute in _REQUIRED if not hasattr(module, attribute)]
+      if missing:
+        raise ImportError(f'Method module {module_name} lacks {missing}; see agents/registry.py.')
+      if module.NAME in found:
+        raise ImportError(f'Two method modules are named {module.NAME!r}: '
+                          f'{found[module.NAME].__name__} and {module_name}.')
+      found[module.NAME] = module
+    _methods = found
+  return _methods
+
+
+def names():
+  return tuple(methods())
+
+
+def method(name):
+  """The method module called `name`; raises ValueError listing the valid names."""
+  registered = methods()
+  if name not in registered:
+    raise ValueError(f'Unknown agent {name!r}; valid agents: {list(registered)}.')
+  return registered[name]
+
+
+def policy_loader(kind):
+  """The loader of policy files of `kind`, or None when no method writes that kind."""
+  for module in methods().values():
+    if kind in module.POLICY_KINDS:
+      return module.POLICY_KINDS[kind]
+  return None
+
+
+def policy_kinds():
+  return tuple(kind for module in methods().values() for kind in module.POLICY_KINDS)
+
+
+def controllers():
+  """{label: file name} of every method's committed controllers, for compare.py."""
+  return {label: filename for module in methods().values()
+          for label, filename in module.CONTROLLERS.items()}

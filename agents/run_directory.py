@@ -1,0 +1,139 @@
+"""A training run's folder: its lock, checkpoint, policy file, logs and learner settings.
+
+Every method trains through one `RunDirectory`, so the rules are written once: a second run in
+the same folder is refused while the first holds the lock, an existing checkpoint needs
+`--resume`, a checkpoint made by another run is refused, and `--learner=name=value` overrides
+are parsed against the method's config dataclass.
+"""
+
+import dataclasses
+import errno
+import fcntl
+import os
+
+from agents import checkpointing
+from agents import loggers
+
+CHECKPOINT = 'checkpoint.pt'
+POLICY = 'policy.pt'
+_LOCK = '.lock'
+
+
+def default_path(task, agent, seed):
+  """runs/TASK_AGENT_sSEED, where a run goes unless told otherwise."""
+  return os.path.join('runs', f'{task}_{agent}_s{seed}')
+
+
+def override(config, overrides):
+  """Returns dataclass `config` with fields replaced by `overrides` (name -> value or string)."""
+  fields = {f.name: f for f in dataclasses.fields(config)}
+  values = {}
+  for name, value in overrides.items():
+    if name not in fields:
+      raise ValueError(f'Unknown {type(config).__name__} field {name!r}; valid fields: '
+                       f'{sorted(fields)}.')
+    kind = type(getattr(config, name))
+    try:
+      if kind is tuple:  # Layer sizes, written 256x256 since --learner splits at commas.
+        value = tuple(int(v) for v in str(value).replace(',', 'x').split('x') if v)
+      if kind is bool and isinstance(value, str):
+        if value.lower() not in ('true', 'false', '1', '0'):
+          raise ValueError(value)
+        value = value.lower() in ('true', '1')
+      values[name] = kind(value)
+    except ValueError:
+      raise ValueError(f'{name} must be a {kind.__name__}, got {value!r}.') from None
+  return dataclasses.replace(config, **values)
+
+
+class RunDirectory:
+  """The folder of one run; use it as a context manager, which holds its lock.
+
+  Args:
+    path: The folder.
+    resume: Whether an existing checkpoint is continued (else it is an error to find one).
+    overrides: `{field: value}` for the method's config, applied by `settings`.
+  """
+
+  def __init__(self, path, resume=False, overrides=None):
+    self.path = path
+    self.resume = resume
+    self._overrides = dict(overrides or {})
+    self._lock_file = None
+
+  def __enter__(self):
+    os.makedirs(self.path, exist_ok=True)
+    self._lock()
+    if os.path.exists(self.checkpoint_path) and not self.resume:
+      self._unlock()
+      raise ValueError(f'{self.checkpoint_path} exists: pass --resume to continue that run, or '
+                       'choose another --workdir.')
+    return self
+
+  def __exit__(self, *unused):
+    self._unlock()
+
+  def _lock(self):
+    # flock is released by the kernel when the holder dies, so a killed run leaves no stale lock.
+    self._lock_file = open(self.file(_LOCK), 'a+')
+    try:
+      fcntl.flock(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as e:
+      if e.errno not in (errno.EAGAIN, errno.EACCES):
+        raise
+      self._lock_file.seek(0)
+      holder = self._lock_file.read().strip() or 'another process'
+      self._lock_file.close()
+      self._lock_file = None
+      raise ValueError(f'{self.path} is in use by a run in process {holder}; wait for it to '
+                       'end, or choose another --workdir.') from None
+    self._lock_file.seek(0)
+    self._lock_file.truncate()
+    self._lock_file.write(str(os.getpid()))
+    self._lock_file.flush()
+
+  def _unlock(self):
+    if self._lock_file is not None:
+      self._lock_file.close()  # Closing releases the flock.
+      self._lock_file = None
+
+  def file(self, name):
+    """The path of `name` inside the run's folder."""
+    return os.path.join(self.path, name)
+
+  @property
+  def checkpoint_path(self):
+    return self.file(CHECKPOINT)
+
+  @property
+  def policy_path(self):
+    return self.file(POLICY)
+
+  def settings(self, config):
+    """`config` (a method's or learner's dataclass) with this run's overrides applied."""
+    return override(config, self._overrides)
+
+  def restore(self, description):
+    """The checkpoint's state when resuming, else None; refuses one made by another run.
+
+    `description` is what defines the run (task, network, settings): a checkpoint saved with a
+    different one is refused rather than continued with the wrong settings.
+    """
+    if not (self.resume and os.path.exists(self.checkpoint_path)):
+      return None
+    state = checkpointing.load(self.checkpoint_path)
+    if state.get('run') != description:
+      raise checkpointing.CheckpointError(
+          f'{self.checkpoint_path} belongs to a different run: {state.get("run")}, not '
+          f'{description}.')
+    return state
+
+  def checkpointer(self, description, state_fn, interval_seconds):
+    """A Checkpointer that saves `{'run': description, **state_fn()}` to the checkpoint."""
+    return checkpointing.Checkpointer(self.checkpoint_path,
+                                      lambda: dict(state_fn(), run=description), interval_seconds)
+
+  def logger(self, label, *others):
+    """A logger writing LABEL.csv here (and TensorBoard when installed), plus `others`."""
+    return loggers.Dispatcher(loggers.CSVLogger(self.file(f'{label}.csv')), *others,
+                              loggers.make_tensorboard_logger(self.file('tb'), label))

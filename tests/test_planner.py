@@ -1,0 +1,214 @@
+"""The sampling-based planner: its costs are the tasks' rewards, its rollouts are env.step."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+import agents
+import locogen_suite
+from agents.methods import planner as planner_lib
+from locogen_suite import locogen_ant
+
+_FAST = dict(horizon=0.3, num_samples=16, num_knots=3, nthread=2)
+
+
+def _random_states(env, rng, count):
+  """Sets `count` random states (and goals, for goto) on env.physics; yields after each."""
+  physics = env.physics
+  model, data = physics.model.ptr, physics.data.ptr
+  for _ in range(count):
+    data.qpos[:3] = rng.uniform(-5, 5, 3)
+    data.qpos[3:] = rng.normal(size=model.nq - 3)  # Unnormalised quaternions too.
+    data.qvel[:] = rng.normal(scale=2.0, size=model.nv)
+    if env.task.COMMAND == 'goal':
+      physics.set_goal_position(rng.uniform(-6, 6, 2))
+    mujoco.mj_forward(model, data)
+    yield physics
+
+
+@pytest.mark.parametrize('task,kwargs', [
+    ('walk', {'heading': 0.0}), ('walk', {'heading': math.pi / 2}),
+    ('walk', {'heading': 2.3, 'target_speed': 2.0}), ('walk_neg_x', {}), ('goto', {}),
+    ('goto', {'goal_radius': 1.5})])
+def test_rollout_reward_equals_get_reward(task, kwargs):
+  env = locogen_suite.load('locogen_ant', task, task_kwargs=dict(kwargs, random=0))
+  env.reset()
+  rng = np.random.default_rng(1)
+  qpos, qvel, sensordata, goals, expected, fallen = [], [], [], [], [], []
+  for physics in _random_states(env, rng, 300):
+    qpos.append(physics.data.qpos.copy())
+    qvel.append(physics.data.qvel.copy())
+    sensordata.append(physics.data.sensordata.copy())
+    goals.append(physics.goal_position() if env.task.COMMAND == 'goal' else None)
+    expected.append(env.task.get_reward(physics))
+    fallen.append(physics.has_fallen())
+  goal = np.array(goals) if env.task.COMMAND == 'goal' else None
+  # Batched over two leading dimensions, as a planner's [samples, steps] are.
+  actual = env.task.rollout_reward(np.reshape(qpos, (30, 10, -1)), np.reshape(qvel, (30, 10, -1)),
+                                   np.reshape(sensordata, (30, 10, -1)),
+                                   None if goal is None else goal.reshape(30, 10, 2))
+  np.testing.assert_allclose(actual.ravel(), expected, rtol=0, atol=1e-6)
+  assert 0 < np.ptp(expected)  # The states span a range of rewards.
+  np.testing.assert_array_equal(locogen_ant.rollout_fallen(np.array(qpos)), fallen)
+  assert 0 < np.mean(fallen) < 1
+
+
+def test_batch_tolerance_equals_scalar():
+  from locogen_suite import rewards  # pylint: disable=g-import-not-at-top
+  x = np.linspace(-4, 4, 161)
+  for kwargs in [dict(bounds=(0, 0.5), margin=2.0, sigmoid='gaussian', value_at_margin=0.1),
+                 dict(bounds=(1.5, float('inf')), margin=1.5, sigmoid='linear', value_at_margin=0),
+                 dict(bounds=(-1, 1), margin=0.0),
+                 dict(bounds=(0, 0), margin=1.0, sigmoid='quadratic', value_at_margin=0.3)]:
+    tolerance = rewards.make_tolerance(**kwargs)
+    np.testing.assert_allclose(tolerance.batch(x), [tolerance(v) for v in x], rtol=0, atol=1e-12)
+
+
+def test_rollouts_reproduce_env_step_exactly():
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 3})
+  timestep = env.reset()
+  for _ in range(3):  # From a mid-episode state, with a warm start of its own.
+    timestep = env.step(np.full(8, 0.2))
+  planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(),
+                                planner_lib.make_config(**_FAST))
+  try:
+    assert planner.substeps == 5 and planner.steps == 6
+    controls = np.random.default_rng(0).uniform(-1, 1, (4, planner.steps, 8))
+    controls[1] *= 2  # Beyond the range: the env clips, and so does MuJoCo's ctrlrange.
+    states, _ = planner.simulate(env.physics, controls)
+    start = env.physics.get_state().copy()
+    start_time, warmstart = env.physics.data.time, env.physics.data.qacc_warmstart.copy()
+    for sample in range(len(controls)):
+      with env.physics.reset_context():
+        env.physics.set_state(start)
+        env.physics.data.time = start_time
+      env.physics.data.qacc_warmstart[:] = warmstart
+      for step in range(planner.steps):
+        env.step(controls[sample, step])
+        data = env.physics.data
+        np.testing.assert_array_equal(states[sample, step, 1:16], data.qpos)
+        np.testing.assert_array_equal(states[sample, step, 16:30], data.qvel)
+        assert states[sample, step, 0] == data.time
+  finally:
+    planner.close()
+
+
+def test_interpolation():
+  times = np.array([0.0, 3.0, 6.0, 9.0])
+  values = np.array([0.5, -1.0, 2.0, 0.0])
+  query = np.linspace(-1, 10, 45)
+  for kind in planner_lib.INTERPOLATIONS:
+    weights = planner_lib.interpolation_matrix(times, query, kind)
+    np.testing.assert_allclose(weights.sum(1), 1)  # Constants are kept.
+    at_knots = planner_lib.interpolation_matrix(times, times, kind)
+    np.testing.assert_allclose(at_knots, np.eye(4), atol=1e-12)
+    ends = planner_lib.interpolation_matrix(times, [-5.0, 20.0], kind) @ values
+    np.testing.assert_allclose(ends, values[[0, -1]])  # Held beyond the knots.
+  zero = planner_lib.interpolation_matrix(times, [0, 2.9, 3, 5, 8.99, 9], 'zero') @ values
+  np.testing.assert_allclose(zero, [0.5, 0.5, -1.0, -1.0, 2.0, 0.0])
+  linear = planner_lib.interpolation_matrix(times, [1.5, 4, 7.5], 'linear') @ values
+  np.testing.assert_allclose(linear, [-0.25, 0.0, 1.0], atol=1e-12)
+  # Cubic: lines are exact everywhere, quadratics on the inner segment (central slopes).
+  inside = np.linspace(0, 9, 37)
+  cubic = planner_lib.interpolation_matrix(times, inside, 'cubic')
+  np.testing.assert_allclose(cubic @ (2 * times - 1), 2 * inside - 1, atol=1e-12)
+  middle = (inside >= 3) & (inside <= 6)
+  np.testing.assert_allclose((cubic @ times**2)[middle], inside[middle]**2, atol=1e-12)
+  # ... and the slope is continuous across knots.
+  for knot in (3.0, 6.0):
+    near = knot + np.array([-2e-6, -1e-6, 1e-6, 2e-6])
+    left_a, left_b, right_a, right_b = planner_lib.interpolation_matrix(times, near, 'cubic') @ values
+    np.testing.assert_allclose(left_b - left_a, right_b - right_a, atol=1e-9)
+
+
+def test_advance_shifts_the_nominal():
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x', task_kwargs={'random': 0})
+  env.reset()
+  planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(),
+                                planner_lib.make_config(**dict(_FAST, horizon=0.5,
+                                                               num_knots=4)))
+  try:
+    planner._nominal = np.random.default_rng(0).uniform(-1, 1, (4, 8))  # pylint: disable=protected-access
+    before = planner.controls(planner.nominal)
+    planner.advance(3)
+    np.testing.assert_allclose(planner.controls(planner.nominal)[:-3][[0, 3, 6]],
+                               before[[3, 6, 9]], atol=1e-12)
+  finally:
+    planner.close()
+
+
+@pytest.mark.parametrize('method', planner_lib.METHODS)
+def test_planning_improves_on_the_nominal(method):
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 2})
+  env.reset()
+  planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(),
+                                planner_lib.make_config(**dict(_FAST, method=method)))
+  try:
+    goal = env.physics.goal_position()
+    nominal_costs = []
+    for _ in range(4):  # Replanning from the same state: the nominal is sample 0 each time.
+      planner.plan(env.physics, goal)
+      nominal_costs.append(planner.last_costs[0])
+    if method == 'sampling':  # It keeps the best sample, so its nominal never gets worse.
+      assert all(np.diff(nominal_costs) <= 1e-12)
+    assert planner.last_costs.min() <= nominal_costs[0]
+    assert nominal_costs[-1] < nominal_costs[0]
+  finally:
+    planner.close()
+
+
+def test_proposal_is_one_sample():
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x', task_kwargs={'random': 0})
+  env.reset()
+  seen = []
+
+  def proposal(observation):
+    seen.append(observation)
+    return np.full(8, 0.7)
+  planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(),
+                                planner_lib.make_config(**_FAST), proposal=proposal)
+  try:
+    start = env.physics.get_state().copy()
+    planner.plan(env.physics)
+    assert len(seen) == planner.steps and set(seen[0]) == set(env.observation_spec())
+    np.testing.assert_array_equal(env.physics.get_state(), start)
+    np.testing.assert_allclose(planner._controls[1], 0.7)  # pylint: disable=protected-access
+  finally:
+    planner.close()
+
+
+def test_mpc_policy_plans_without_stepping_the_env():
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 1})
+  policy = agents.mpc_policy(env, **_FAST, replan_every=2)
+  try:
+    timestep = env.reset()
+    for _ in range(5):
+      physics = env.physics
+      spec = mujoco.mjtState.mjSTATE_INTEGRATION
+      before = np.empty(mujoco.mj_stateSize(physics.model.ptr, spec))
+      mujoco.mj_getState(physics.model.ptr, physics.data.ptr, before, spec)
+      xpos = physics.data.xpos.copy()
+      action = policy(timestep)
+      after = np.empty_like(before)
+      mujoco.mj_getState(physics.model.ptr, physics.data.ptr, after, spec)
+      np.testing.assert_array_equal(after, before)
+      np.testing.assert_array_equal(physics.data.xpos, xpos)
+      assert action.shape == (8,) and np.all(np.abs(action) <= 1)
+      timestep = env.step(action)
+    assert policy.planner.plans == 3  # Every second step.
+    assert policy.real_time_factor > 0 and 'real time' in policy.summary()
+  finally:
+    policy.close()
+
+
+def test_options():
+  assert planner_lib.parse_options('horizon=0.8, num_samples=64,method=cem,preset=fast') == {
+      'horizon': 0.8, 'num_samples': 64, 'method': 'cem', 'preset': 'fast'}
+  assert planner_lib.parse_options('') == {}
+  with pytest.raises(ValueError, match='num_samples'):
+    planner_lib.parse_options('samples=3')
+  with pytest.raises(ValueError):
+    planner_lib.make_config(method='newton')
+  assert planner_lib.make_config('fast', num_samples=8).replan_every == 2
