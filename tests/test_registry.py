@@ -1,0 +1,93 @@
+"""The method registry: a method added as one module and one line runs through every CLI."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from agents import registry
+
+_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+# A whole method: it writes a policy file of its own kind, which stands still.
+_TOY_METHOD = textwrap.dedent('''
+    import numpy as np
+    from agents import policies
+
+    NAME = 'toy'
+    HELP = 'stands still (a test of the registry)'
+    TASKS = ('goto',)
+    PRESET = {}
+    CONTROLLERS = {'toy': 'goto_toy.pt'}
+
+
+    class StandStill:
+      def __init__(self, metadata):
+        self.metadata = metadata
+
+      def __call__(self, time_step):
+        return np.zeros(8)
+
+
+    def load(path, state):
+      return StandStill(state['metadata'])
+
+
+    POLICY_KINDS = {'toy': load}
+
+
+    def train(config, run, progress=True):
+      policies.save(run.policy_path, 'toy', metadata={'task': config.task, 'agent': NAME})
+      return run.policy_path
+''')
+
+
+def _python(script, *args, env):
+  return subprocess.run([sys.executable, os.path.join(_REPO, 'agents', script), *args],
+                        capture_output=True, text=True, cwd=_REPO, env=env, timeout=300)
+
+
+def test_a_new_method_runs_through_run_evaluate_and_compare(tmp_path):
+  (tmp_path / 'toy_method.py').write_text(_TOY_METHOD)
+  # The one registration line, for a module kept outside the repository.
+  env = dict(os.environ, LOCOGEN_METHODS='toy_method', MUJOCO_GL='egl',
+             PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get('PYTHONPATH', '')]))
+  workdir = tmp_path / 'run'
+  trained = _python('run.py', '--task=goto', '--agent=toy', f'--workdir={workdir}',
+                    '--eval_episodes=1', env=env)
+  assert trained.returncode == 0, trained.stderr
+  assert json.loads((workdir / 'eval.json').read_text())['episodes'] == 1
+
+  evaluated = _python('evaluate.py', f'--policy={workdir / "policy.pt"}', '--episodes=1',
+                      env=env)
+  assert evaluated.returncode == 0, evaluated.stderr
+  assert json.loads(evaluated.stdout)['task'] == 'goto'
+
+  pretrained = tmp_path / 'pretrained'
+  pretrained.mkdir()
+  shutil.copy(workdir / 'policy.pt', pretrained / 'goto_toy.pt')
+  out = tmp_path / 'out'
+  compared = _python('compare.py', f'--pretrained={pretrained}', '--episodes=1', f'--out={out}',
+                     '--video=false', '--workers=1', env=env)
+  assert compared.returncode == 0, compared.stderr
+  results = json.loads((out / 'compare.json').read_text())['results']
+  assert list(results) == ['toy']
+  assert results['toy']['train']['success_rate'] == 0.0  # It never moves.
+
+
+def test_every_registered_method_declares_its_interface():
+  for name, module in registry.methods().items():
+    assert module.NAME == name
+    assert callable(module.train)
+    assert module.TASKS is None or all(isinstance(t, str) for t in module.TASKS)
+    for kind, load in module.POLICY_KINDS.items():
+      assert registry.policy_loader(kind) is load
+
+
+def test_an_unknown_method_is_refused_with_the_valid_names():
+  with pytest.raises(ValueError, match='valid agents:.*ppo'):
+    registry.method('dqn')
