@@ -68,7 +68,8 @@ class StackedPrimitives:
       raise ValueError(f'Primitives must be Gaussian policies of one architecture, got {configs}.')
     as_array = lambda tensor: tensor.detach().float().numpy()
     mean = np.stack([as_array(m.normalizer.mean) for m in modules])
-    std = np.sqrt(np.stack([as_array(m.normalizer.var) for m in modules]) + 1e-8)
+    # The same float32 operations as the policies' own normaliser, so the actions match bit for bit.
+    std = np.stack([as_array((m.normalizer.var.float() + 1e-8).sqrt()) for m in modules])
     linears = [list(m.mean.hidden) + [m.mean.out] for m in modules]
     layers = [(np.stack([as_array(ls[i].weight).T for ls in linears]),
                np.stack([as_array(ls[i].bias)[None] for ls in linears]))

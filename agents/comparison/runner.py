@@ -5,6 +5,7 @@ import math
 import os
 import time
 
+import dm_env
 import numpy as np
 
 from agents import evaluate
@@ -104,7 +105,7 @@ def _goto_timesteps(domain, count=200):
     timesteps.append(timestep)
     timestep = env.step(np.zeros(env.action_spec().shape))
   env.close()
-  return [t._replace(step_type=timesteps[1].step_type) for t in timesteps]
+  return [t._replace(step_type=dm_env.StepType.MID) for t in timesteps]
 
 
 def runtime_cost(policy_path, calls=2000, domain='locogen_ant'):
