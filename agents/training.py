@@ -65,7 +65,7 @@ def stop_radius(config):
 
 
 def run_loop(config, run, environment, learner, make_agent, description, save_policy,
-             progress=True):
+             progress=True, num_threads=1):
   """Trains until `config.num_steps` control steps; returns the policy file's path.
 
   Args:
@@ -78,8 +78,9 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
     description: What defines the run; a checkpoint made with another is refused.
     save_policy: `() -> None`, writes the policy file (after each checkpoint and at the end).
     progress: Whether to show the progress bar.
+    num_threads: torch's threads; small networks updated on small batches are fastest on one.
   """
-  torch.set_num_threads(1)  # Small networks: threads cost more than they give.
+  torch.set_num_threads(num_threads)
   counter = counting.Counter()
   state = run.restore(description)
   if state is not None:

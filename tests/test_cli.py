@@ -25,7 +25,7 @@ def _python(*args, **kwargs):
 
 @pytest.mark.parametrize('flag, expected', [
     ('--task=walk_sideways', 'walk_pos_x'),  # The message lists the valid tasks.
-    ('--agent=sac', 'ppo'),
+    ('--agent=dqn', 'ppo'),
     ('--network=64,x', '--network must be positive integers'),
     ('--num_steps=0', 'num_steps'),
     ('--noise_obs=-1', 'noise_obs'),
