@@ -17,7 +17,6 @@ import math
 from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.suite import common
 from dm_control.utils import containers
 from dm_control.utils import xml_tools
 from lxml import etree
@@ -56,26 +55,92 @@ _FREEJOINT_QVEL = 6
 HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': np.pi, 'walk_pos_y': np.pi / 2,
             'walk_neg_y': -np.pi / 2}
 
+# The models, in the resource package locogen_suite.models (the xml/ folder): the robot, the arena
+# it is put into, and the folder of assets that both include.
+_MODELS = 'locogen_suite.models'
+_ROBOT_FILE = 'ant.xml'
+_ARENA_FILE = 'locogen_arena.xml'
+_ASSET_FOLDER = 'common'
+_GENERATED_HEADER = b"""<!--
+  locogen_ant: the model of the locogen_suite domain of that name, written out for loading by
+  path. Do not edit: it is generated from ant.xml (the robot) and locogen_arena.xml (floor, light,
+  cameras, goal) by locogen_suite.locogen_ant.get_model_and_assets(), which the tasks build their
+  model with. Edit those, then rewrite this file with the command in tests/test_model_files.py,
+  which checks that it is up to date.
+-->
+"""
+
 SUITE = containers.TaggedTasks()
+
+
+def _model_file(*path):
+  return importlib.resources.files(_MODELS).joinpath(*path).read_bytes()
 
 
 def get_model_and_assets(goal=True):
   """Returns the model XML string and the dict of assets.
 
+  The model is assembled from the robot (xml/ant.xml) and the arena (xml/locogen_arena.xml): the
+  robot's root body takes the place of the arena's `robot` body, with that body's position and
+  cameras, and gains a free joint. The robot's defaults, actuators and sensors
+  join the arena's, in the order the suite's model has always had, and its compiler settings
+  (angles in radians) apply to both, so the result is the same model as before the robot had a
+  file of its own. xml/locogen_ant.xml is this model written out.
+
   Args:
     goal: Whether to keep the goal marker. Walk tasks drop it, so that it neither shows nor costs.
   """
-  xml_string = importlib.resources.files('locogen_suite.models').joinpath(
-      'locogen_ant.xml').read_bytes()
+  parser = etree.XMLParser(remove_blank_text=True)
+  arena = etree.XML(_model_file(_ARENA_FILE), parser)
+  robot = etree.XML(_model_file(_ROBOT_FILE), parser)
+  arena.set('model', 'locogen_ant')
+  worldbody = arena.find('worldbody')
+  included = {element.get('file') for element in arena.iterfind('include')}
+  for section in list(robot):  # A copy: the loop moves elements out of `robot`.
+    if not isinstance(section.tag, str):  # A comment.
+      continue
+    if section.tag == 'include':
+      if section.get('file') not in included:
+        worldbody.addprevious(section)
+    elif section.tag == 'compiler':  # How the robot's numbers read: first, before any use.
+      arena.insert(0, section)
+    elif section.tag == 'default':
+      worldbody.addprevious(section)
+    elif section.tag == 'worldbody':
+      (root_body,) = section.iterfind('body')
+      # The arena places the robot; the robot names its root body (and may give it a class).
+      mount = xml_tools.find_element(arena, 'body', 'robot')
+      placement = {key: value for key, value in mount.attrib.items() if key != 'name'}
+      mount.attrib.clear()
+      mount.attrib.update(root_body.attrib)
+      mount.attrib.update(placement)
+      # The suite lets the whole robot move (qpos[:7], qvel[:6]), as an arena that attaches a
+      # dm_control walker gives it a free joint.
+      mount.insert(0, etree.Element('freejoint', name='root'))
+      mount.extend(list(root_body))
+    else:
+      arena.append(section)
   if not goal:
-    mjcf = etree.XML(xml_string, etree.XMLParser(remove_blank_text=True))
-    goal_body = xml_tools.find_element(mjcf, 'body', 'goal')
+    goal_body = xml_tools.find_element(arena, 'body', 'goal')
     goal_body.getparent().remove(goal_body)
-    xml_string = etree.tostring(mjcf, pretty_print=True)
-  return xml_string, common.ASSETS
+  return _GENERATED_HEADER + etree.tostring(arena, pretty_print=True), model_assets()
+
+
+def model_assets():
+  """Returns the assets the models include (`./common/*.xml`), keyed as the includes name them."""
+  common = importlib.resources.files(_MODELS).joinpath(_ASSET_FOLDER)
+  return {f'./{_ASSET_FOLDER}/{entry.name}': entry.read_bytes()
+          for entry in sorted(common.iterdir(), key=lambda entry: entry.name)
+          if entry.name.endswith('.xml')}
 
 
 def _environment(task, goal, time_limit, environment_kwargs):
+  # NaN would never end an episode, and 0 or less would end it after one step.
+  if np.ndim(time_limit) != 0 or np.asarray(time_limit).dtype.kind not in 'iuf':
+    raise ValueError(f'time_limit must be a number of seconds (inf: no limit), got '
+                     f'{time_limit!r}.')
+  if not time_limit > 0:
+    raise ValueError(f'time_limit must be positive (inf: no limit), got {time_limit!r}.')
   physics = Physics.from_xml_string(*get_model_and_assets(goal=goal))
   return control.Environment(physics, task, time_limit=time_limit,
                              control_timestep=_CONTROL_TIMESTEP,
@@ -259,34 +324,52 @@ class Physics(mujoco.Physics):
     return math.hypot(*self.goal_vector())
 
 
-def _yaw_axis(orientation):
+def _yaw_axis(orientation, epsilon=0.0):
   """(cos, sin) of the yaw: the torso's x-axis projected on the plane, normalised.
 
-  `orientation` is a flattened (row-major) rotation matrix, or a batch of them.
+  `orientation` is a flattened (row-major) rotation matrix, or a batch of them. With `epsilon`
+  the norm is `sqrt(cos^2 + sin^2) + epsilon`, else a zero norm counts as 1. One matrix is done
+  in float arithmetic: the observations need it at every step, and numpy would cost 10x more.
   """
+  if np.ndim(orientation) == 1:
+    cos, sin = float(orientation[0]), float(orientation[3])
+    norm = math.sqrt(cos * cos + sin * sin) + epsilon if epsilon else math.hypot(cos, sin) or 1.0
+    return cos / norm, sin / norm
   orientation = np.asarray(orientation)
   cos, sin = orientation[..., 0], orientation[..., 3]
-  norm = np.hypot(cos, sin)
-  norm = np.where(norm > 0, norm, 1.0)
+  if epsilon:
+    norm = np.sqrt(cos * cos + sin * sin) + epsilon
+  else:
+    norm = np.hypot(cos, sin)
+    norm = np.where(norm > 0, norm, 1.0)
   return cos / norm, sin / norm
+
+
+def _rotate(cos, sin, vector):
+  """Rotates `vector`s (x, y) by the angle whose cosine and sine are given (batched or not)."""
+  if isinstance(cos, float):
+    x, y = vector
+    return np.array([cos * x - sin * y, sin * x + cos * y])
+  vector = np.asarray(vector, np.float64)
+  x, y = vector[..., 0], vector[..., 1]
+  return np.stack([cos * x - sin * y, sin * x + cos * y], -1)
 
 
 def to_yaw_frame(orientation, vector):
   """Rotates world-plane `vector`s into the yaw frame of torso `orientation`s (batched or not)."""
   cos, sin = _yaw_axis(orientation)
-  x, y = np.asarray(vector, np.float64)[..., 0], np.asarray(vector, np.float64)[..., 1]
-  return np.stack([cos * x + sin * y, cos * y - sin * x], -1)
+  return _rotate(cos, -sin, vector)
 
 
 def from_yaw_frame(orientation, vector):
   """Rotates yaw-frame `vector`s (such as the `command` observation) back into the world plane.
 
   It inverts `to_yaw_frame`, and needs only the `torso_orientation` observation, so a policy can
-  use it on any time step.
+  use it on any time step. Its norm carries 1e-9, as it did when the selector learned from it:
+  its inputs stay bit for bit what they were in training.
   """
-  cos, sin = _yaw_axis(orientation)
-  x, y = np.asarray(vector, np.float64)[..., 0], np.asarray(vector, np.float64)[..., 1]
-  return np.stack([cos * x - sin * y, sin * x + cos * y], -1)
+  cos, sin = _yaw_axis(orientation, epsilon=1e-9)
+  return _rotate(cos, sin, vector)
 
 
 # 1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down.
@@ -299,6 +382,9 @@ def _upright_reward(physics):
 
 
 def _check_finite(name, value):
+  # A string or a complex number would otherwise fail inside numpy, naming nothing.
+  if np.asarray(value).dtype.kind not in 'iuf':
+    raise ValueError(f'{name} must be a real number or numbers, got {value!r}.')
   if not np.all(np.isfinite(value)):
     raise ValueError(f'{name} must be finite, got {value!r}.')
 
@@ -328,7 +414,9 @@ class _AntTask(base.Task):
 
   def before_step(self, action, physics):
     """Checks the action, then applies it clipped to the actuators' range (+-1)."""
-    action = np.asarray(action, dtype=np.float64)
+    action = np.asarray(action)
+    if action.dtype.kind not in 'biuf':  # float64 conversion would drop an imaginary part.
+      raise ValueError(f'Action must be real numbers, got dtype {action.dtype}: {action!r}.')
     if action.shape != (_NUM_JOINTS,):
       raise ValueError(f'Action must have shape ({_NUM_JOINTS},), got {action.shape}.')
     values = action.tolist()
@@ -465,12 +553,14 @@ class Goto(_AntTask):
       random: Optional seed or `numpy.random.RandomState`.
     """
     if goal is not None:
+      _check_finite('goal', goal)
       goal = np.asarray(goal, dtype=np.float64)
       if goal.shape != (2,):
         raise ValueError(f'goal must be (x, y), got shape {goal.shape}.')
-      _check_finite('goal', goal)
-    low, high = goal_distance
     _check_finite('goal_distance', goal_distance)
+    if np.shape(goal_distance) != (2,):
+      raise ValueError(f'goal_distance must be (min, max), got {goal_distance!r}.')
+    low, high = goal_distance
     if not 0 <= low <= high:
       raise ValueError(f'goal_distance must satisfy 0 <= min <= max, got {goal_distance!r}.')
     _check_finite('goal_radius', goal_radius)

@@ -1,0 +1,245 @@
+"""The shipped MJCF files: one definition of the robot, models that load by path, and a suite model
+that is the one the tasks had before the robot got a file of its own.
+
+tests/data/locogen_ant_before_issue_10.xml is xml/locogen_ant.xml as it was, when it was the
+only definition of the model; tests/data/reference_rollouts.npz holds rollouts of every task
+recorded with it (and with the closure-based tolerances of that time). If xml/locogen_ant.xml is
+out of date, rewrite it from ant.xml and locogen_arena.xml with:
+
+  python -c "from locogen_suite import locogen_ant as a; open('xml/locogen_ant.xml', 'wb').write(a.get_model_and_assets()[0])"
+"""
+
+import json
+import pathlib
+
+from dm_control import mjcf
+from dm_control.suite import common
+from lxml import etree
+import mujoco
+import numpy as np
+import pytest
+
+import locogen_suite
+from locogen_suite import locogen_ant
+from tests import test_packaging as packaging
+
+_DATA = pathlib.Path(__file__).parent / 'data'
+_BEFORE = _DATA / 'locogen_ant_before_issue_10.xml'
+_XML = pathlib.Path(__file__).resolve().parents[1] / 'xml'
+_MODELS = ('ant', 'locogen_ant', 'locogen_arena')
+# What the suite's Physics and tasks read by name.
+_NAMED = {'body': ['torso', 'goal'], 'sensor': ['torso_velocimeter', 'torso_gyro'],
+          'joint': ['root'], 'camera': ['tracking', 'overhead', 'top']}
+
+
+def _model_before(goal=True):
+  xml_string = _BEFORE.read_bytes()
+  if not goal:  # As the walk tasks' models were made.
+    root = etree.XML(xml_string)
+    body = root.find('.//body[@name="goal"]')
+    body.getparent().remove(body)
+    xml_string = etree.tostring(root)
+  return mujoco.MjModel.from_xml_string(xml_string, common.ASSETS)
+
+
+def _model_now(goal=True):
+  return mujoco.MjModel.from_xml_string(*locogen_ant.get_model_and_assets(goal=goal))
+
+
+def _names(model, kind):
+  obj = getattr(mujoco.mjtObj, f'mjOBJ_{kind.upper()}')
+  count = {'body': model.nbody, 'joint': model.njnt, 'geom': model.ngeom, 'site': model.nsite,
+           'camera': model.ncam, 'light': model.nlight, 'actuator': model.nu,
+           'sensor': model.nsensor, 'material': model.nmat, 'texture': model.ntex}[kind]
+  return [mujoco.mj_id2name(model, obj, i) for i in range(count)]
+
+
+def _numeric_fields(model):
+  """Every array and number of an MjModel, by name (sizes, options and all element arrays)."""
+  fields = {}
+  for name in dir(model):
+    if name.startswith('_'):
+      continue
+    value = getattr(model, name)
+    if isinstance(value, np.ndarray) or isinstance(value, (int, float)):
+      fields[name] = value
+  for name in dir(model.opt):
+    if not name.startswith('_') and isinstance(getattr(model.opt, name), (int, float, np.ndarray)):
+      fields[f'opt.{name}'] = getattr(model.opt, name)
+  return fields
+
+
+@pytest.mark.parametrize('name', _MODELS)
+def test_every_shipped_model_loads_by_path(name):
+  path = locogen_suite.model_path(name)
+  assert pathlib.Path(path).is_file()
+  model = mujoco.MjModel.from_xml_path(path)
+  root = mjcf.from_path(path)
+  physics = mjcf.Physics.from_mjcf_model(root)
+  assert physics.model.nq == model.nq and physics.model.nbody == model.nbody
+
+
+def test_model_names_are_the_xml_files():
+  assert locogen_suite.model_names() == sorted(path.stem for path in _XML.glob('*.xml'))
+  assert set(_MODELS) <= set(locogen_suite.model_names())
+
+
+@pytest.mark.parametrize('name', ['cheetah', 'common/materials', '../setup', ''])
+def test_model_path_rejects_other_names(name):
+  with pytest.raises(ValueError, match='valid models'):
+    locogen_suite.model_path(name)
+
+
+def test_shipped_locogen_ant_is_the_assembled_model():
+  # Byte for byte: the file is get_model_and_assets() written out (see the docstring to rewrite it).
+  shipped = pathlib.Path(locogen_suite.model_path('locogen_ant')).read_bytes()
+  assert shipped == locogen_ant.get_model_and_assets()[0]
+  by_path = mujoco.MjModel.from_xml_path(locogen_suite.model_path('locogen_ant'))
+  for field, value in _numeric_fields(_model_now()).items():
+    np.testing.assert_array_equal(_numeric_fields(by_path)[field], value, err_msg=field)
+
+
+def test_robot_file_holds_the_robot_only():
+  root = etree.parse(locogen_suite.model_path('ant')).getroot()
+  assert not root.findall('.//freejoint') and not root.findall('.//joint[@type="free"]')
+  assert not root.findall('.//light')
+  assert not root.findall('.//geom[@type="plane"]')
+  assert not root.findall('.//body[@mocap="true"]')
+  assert root.find('.//body[@name="goal"]') is None
+  model = mujoco.MjModel.from_xml_path(locogen_suite.model_path('ant'))
+  assert (model.nq, model.nv, model.nu, model.nsensor) == (8, 8, 8, 2)
+  # Unprefixed names, as the suite's Physics reads them.
+  assert _names(model, 'body')[1] == 'torso'
+  assert _names(model, 'sensor') == ['torso_velocimeter', 'torso_gyro']
+
+
+def test_robot_is_defined_once():
+  # The robot's elements exist in ant.xml only; the arena has none of them.
+  arena = etree.parse(locogen_suite.model_path('locogen_arena')).getroot()
+  assert not arena.findall('.//joint') and not arena.findall('.//actuator/*')
+  assert not arena.findall('.//sensor/*') and not arena.findall('.//default')
+  assert arena.find('.//body[@name="torso"]') is None
+
+
+@pytest.mark.parametrize('goal', [True, False])
+def test_assembled_model_is_the_model_from_before(goal):
+  before, now = _model_before(goal), _model_now(goal)
+  for kind in ('body', 'joint', 'geom', 'site', 'camera', 'light', 'actuator', 'sensor',
+               'material', 'texture'):
+    assert _names(now, kind) == _names(before, kind), kind
+  fields_before, fields_now = _numeric_fields(before), _numeric_fields(now)
+  assert fields_now.keys() == fields_before.keys()
+  for field, value in fields_before.items():
+    np.testing.assert_array_equal(fields_now[field], value, err_msg=field)
+
+
+def test_physics_reads_the_same_names():
+  physics = locogen_ant.Physics.from_xml_string(*locogen_ant.get_model_and_assets(goal=True))
+  for kind, names in _NAMED.items():
+    for name in names:
+      assert physics.model.name2id(name, kind) >= 0, (kind, name)
+  assert (physics.model.nq, physics.model.nv, physics.model.nu) == (15, 14, 8)
+
+
+@pytest.mark.parametrize('goal', [True, False])
+def test_assembled_model_steps_as_the_model_from_before(goal):
+  # The same random controls from the same random states: bit for bit the same states.
+  models = _model_before(goal), _model_now(goal)
+  datas = [mujoco.MjData(model) for model in models]
+  rng = np.random.RandomState(0)
+  for episode in range(3):
+    qpos = models[0].qpos0.copy()
+    qpos[2] = 0.75
+    qpos[3:7] = rng.randn(4)
+    qpos[3:7] /= np.linalg.norm(qpos[3:7])
+    qpos[7:] = rng.uniform(*models[0].jnt_range[1:].T)
+    qvel = rng.randn(models[0].nv)
+    for model, data in zip(models, datas):
+      mujoco.mj_resetData(model, data)
+      data.qpos[:], data.qvel[:] = qpos, qvel
+    for _ in range(300):
+      ctrl = rng.uniform(-1, 1, models[0].nu)
+      for model, data in zip(models, datas):
+        data.ctrl[:] = ctrl
+        mujoco.mj_step(model, data)
+      for attribute in ('qpos', 'qvel', 'qacc', 'sensordata', 'xpos', 'xmat'):
+        np.testing.assert_array_equal(getattr(datas[1], attribute), getattr(datas[0], attribute),
+                                      err_msg=f'{attribute} in episode {episode}')
+
+
+def test_every_task_replays_the_rollouts_recorded_before():
+  # Rewards and states of every task, bit for bit those recorded with the old model file (and the
+  # old tolerances) before this change.
+  reference = np.load(_DATA / 'reference_rollouts.npz')
+  for domain_name, task_name in locogen_suite.ALL_TASKS:
+    env = locogen_suite.load(domain_name, task_name, task_kwargs={'random': 3})
+    rng = np.random.RandomState(5)
+    env.reset()
+    rewards, states = [], []
+    for _ in range(len(reference[f'{task_name}_rewards'])):
+      time_step = env.step(rng.uniform(-1, 1, 8))
+      rewards.append(np.nan if time_step.reward is None else time_step.reward)
+      data = env.physics.data
+      states.append(np.concatenate([data.qpos, data.qvel, data.sensordata]))
+      if time_step.last():
+        env.reset()
+    np.testing.assert_array_equal(rewards, reference[f'{task_name}_rewards'], err_msg=task_name)
+    np.testing.assert_array_equal(np.array(states)[9::10], reference[f'{task_name}_states'],
+                                  err_msg=task_name)
+
+
+def test_shipped_assets_are_dm_controls():
+  # The models render as they did with dm_control.suite.common's assets.
+  shipped = locogen_ant.model_assets()
+  assert shipped.keys() == common.ASSETS.keys()
+  parser = etree.XMLParser(remove_comments=True, remove_blank_text=True)
+  for name, content in common.ASSETS.items():
+    assert (etree.tostring(etree.XML(shipped[name], parser)) ==
+            etree.tostring(etree.XML(content, parser))), name
+
+
+# Built and installed as tests/test_packaging.py does it, with its fixtures: a wheel from a copy of
+# the working tree, installed into a fresh venv, run from outside the repository.
+source_tree = packaging.source_tree
+distributions = packaging.distributions
+
+_INSTALLED_CHECK = r'''
+import json
+from dm_control import composer, mjcf
+from dm_control.locomotion.arenas import floors
+from dm_control.locomotion.tasks import go_to_target
+import mujoco
+import numpy as np
+import locogen_suite
+from locogen_suite import walkers
+
+paths = {}
+for name in locogen_suite.model_names():
+  paths[name] = locogen_suite.model_path(name)
+  mujoco.MjModel.from_xml_path(paths[name])
+  mjcf.Physics.from_mjcf_model(mjcf.from_path(paths[name]))
+env = composer.Environment(go_to_target.GoToTarget(walker=walkers.Ant(), arena=floors.Floor()))
+env.reset()
+env.step(np.zeros(8))
+print(json.dumps(paths))
+'''
+
+
+@pytest.mark.slow
+def test_installed_wheel_loads_every_model_by_path(distributions, tmp_path):
+  # pylint: disable=protected-access,redefined-outer-name
+  python, purelib = packaging._fresh_venv(tmp_path / 'venv')
+  env = packaging._clean_environment()
+  packaging._run([python, '-m', 'pip', 'install', '--no-deps', '--no-index',
+                  '--no-build-isolation', '--ignore-installed', '--no-compile',
+                  '--no-warn-script-location', distributions['wheel']], env=env)
+  elsewhere = tmp_path / 'elsewhere'
+  elsewhere.mkdir()
+  output = packaging._run([python, '-c', _INSTALLED_CHECK], cwd=elsewhere, env=env)
+  paths = json.loads(output.splitlines()[-1])
+  assert set(_MODELS) <= set(paths)
+  for path in paths.values():
+    assert pathlib.Path(path).resolve().is_relative_to(purelib.resolve()), path
+  assert (pathlib.Path(paths['ant']).parent / 'common' / 'materials.xml').is_file()
+  license_files = list(purelib.glob('locogen-*.dist-info/licenses/LICENSE'))
+  assert license_files and 'Apache License' in license_files[0].read_text()
