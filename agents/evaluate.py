@@ -193,7 +193,8 @@ if __name__ == '__main__':
   flags.DEFINE_string('policy', None, 'Path of a policy file (policy.pt), or mpc for the '
                       'sampling-based planner.', required=True)
   flags.DEFINE_string('mpc', None, 'With --policy=mpc: planner options as NAME=VALUE,... such as '
-                      'horizon=0.5,num_samples=128 or preset=fast (agents/methods/planner.py).')
+                      'horizon=0.5,num_samples=128 or preset=responsive (see '
+                      'agents/methods/planner.py).')
   flags.DEFINE_string('task', None, 'Task; defaults to the one the policy was trained on.')
   flags.DEFINE_string('task_kwargs', None, 'JSON object of task arguments.')
   flags.DEFINE_integer('episodes', 20, 'Episodes to run.', lower_bound=1)

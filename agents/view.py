@@ -1,10 +1,20 @@
-r"""Opens dm_control's viewer with a trained policy driving.
+r"""Opens dm_control's viewer with a trained policy, or the planner, driving.
 
   python agents/view.py --policy=agents/pretrained/walk_pos_x.pt [--task=goto] [--seed=0]
+  python agents/view.py --policy=mpc [--task=goto] [--mpc=horizon=0.5,num_samples=128]
 
-In goto the goal is a mocap body: double-click it, then Ctrl+right-drag to move it, and the task
-(and so the policy's command) follows it. Without a display this prints one line on how to get
-one and exits with status 1.
+`--policy=mpc` is the sampling-based planner (agents/methods/planner.py); it prints its real-time
+factor every 10 s. In the viewer, goto has no time limit, and the goal is a mocap body that the
+task (and so the controller's command) follows:
+  - double-click the goal (left button) to select it;
+  - Ctrl+Shift+right-drag moves it over the floor: drag left/right to move it across the view,
+    up/down to move it away from / towards the camera;
+  - Ctrl+right-drag moves it in the vertical plane facing the camera; as the goal is kept on the
+    floor, only the left/right part of the drag counts (up/down does nothing);
+  - Ctrl+left-drag would rotate it; the goal is kept level.
+The goal is put back on the floor before every step, so while paused (Space) a drag may lift it
+until the simulation runs again. Backspace starts a new episode (after a fall, for instance).
+Without a display this prints one line on how to get one and exits with status 1.
 """
 
 import os
@@ -21,25 +31,45 @@ from locogen_suite import display
 from agents import checkpointing
 from agents import policies
 
-flags.DEFINE_string('policy', None, 'Policy file to run.', required=True)
-flags.DEFINE_string('task', None, 'Task; defaults to the one the policy was trained on.')
+flags.DEFINE_string('policy', None, 'Policy file to run, or mpc for the sampling-based planner.',
+                    required=True)
+flags.DEFINE_string('task', None, 'Task; defaults to the one the policy was trained on (goto for '
+                    'mpc).')
 flags.DEFINE_integer('seed', None, 'Seed for the task.')
+flags.DEFINE_string('mpc', None, 'With --policy=mpc: planner options as NAME=VALUE,... such as '
+                    'horizon=0.5,num_samples=128 or preset=responsive.')
 FLAGS = flags.FLAGS
 
 
 def main(argv):
   del argv
+  import agents  # pylint: disable=g-import-not-at-top
+  from agents import viewer_goal  # pylint: disable=g-import-not-at-top
+  from agents.methods import planner  # pylint: disable=g-import-not-at-top
   try:
-    policy = policies.load_policy(FLAGS.policy)
-    task = FLAGS.task or policy.metadata.get('task', 'goto')
+    if FLAGS.policy == 'mpc':
+      policy, options = None, planner.parse_options(FLAGS.mpc)
+      planner.make_config(**options)  # Reports a bad option before the window opens.
+      task = FLAGS.task or 'goto'
+    else:
+      policy = policies.load_policy(FLAGS.policy)
+      task = FLAGS.task or policy.metadata.get('task', 'goto')
     kwargs = {} if FLAGS.seed is None else {'random': FLAGS.seed}
-    locogen_suite.load('locogen_ant', task, task_kwargs=kwargs)  # Reports a bad name first.
+    if task == 'goto':
+      kwargs['time_limit'] = float('inf')  # Walk to goal after goal, until the window closes.
+    env = locogen_suite.load('locogen_ant', task, task_kwargs=kwargs)  # Reports a bad name first.
     display.require_display()
   except (ValueError, checkpointing.CheckpointError, display.NoDisplayError) as e:
     sys.exit(str(e))
+  if policy is None:  # The planner plans from this env's physics, so it is built for it.
+    policy = agents.mpc_policy(env, verbose=True, report_every=10.0, **options)
   from dm_control import viewer  # pylint: disable=g-import-not-at-top
-  viewer.launch(lambda: locogen_suite.load('locogen_ant', task, task_kwargs=kwargs),
-                policy=policy, title=f'{task}: {FLAGS.policy}')
+  try:
+    viewer.launch(lambda: env, policy=viewer_goal.keep_goal_on_floor(env, policy),
+                  title=f'{task}: {FLAGS.policy}')
+  finally:
+    if hasattr(policy, 'close'):
+      policy.close()
 
 
 if __name__ == '__main__':

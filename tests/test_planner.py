@@ -8,6 +8,7 @@ import pytest
 
 import agents
 import locogen_suite
+from agents import viewer_goal
 from agents.methods import planner as planner_lib
 from locogen_suite import locogen_ant
 
@@ -119,7 +120,8 @@ def test_interpolation():
   # ... and the slope is continuous across knots.
   for knot in (3.0, 6.0):
     near = knot + np.array([-2e-6, -1e-6, 1e-6, 2e-6])
-    left_a, left_b, right_a, right_b = planner_lib.interpolation_matrix(times, near, 'cubic') @ values
+    weights = planner_lib.interpolation_matrix(times, near, 'cubic')
+    left_a, left_b, right_a, right_b = weights @ values
     np.testing.assert_allclose(left_b - left_a, right_b - right_a, atol=1e-9)
 
 
@@ -127,10 +129,10 @@ def test_advance_shifts_the_nominal():
   env = locogen_suite.load('locogen_ant', 'walk_pos_x', task_kwargs={'random': 0})
   env.reset()
   planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(),
-                                planner_lib.make_config(**dict(_FAST, horizon=0.5,
-                                                               num_knots=4)))
+                                planner_lib.make_config(**dict(_FAST, horizon=0.5, num_knots=4)))
   try:
-    planner._nominal = np.random.default_rng(0).uniform(-1, 1, (4, 8))  # pylint: disable=protected-access
+    knots = np.random.default_rng(0).uniform(-1, 1, (4, 8))
+    planner._nominal = knots  # pylint: disable=protected-access
     before = planner.controls(planner.nominal)
     planner.advance(3)
     np.testing.assert_allclose(planner.controls(planner.nominal)[:-3][[0, 3, 6]],
@@ -204,11 +206,36 @@ def test_mpc_policy_plans_without_stepping_the_env():
 
 
 def test_options():
-  assert planner_lib.parse_options('horizon=0.8, num_samples=64,method=cem,preset=fast') == {
-      'horizon': 0.8, 'num_samples': 64, 'method': 'cem', 'preset': 'fast'}
+  options = planner_lib.parse_options('horizon=0.8, num_samples=64,method=cem,preset=precise')
+  assert options == {'horizon': 0.8, 'num_samples': 64, 'method': 'cem', 'preset': 'precise'}
   assert planner_lib.parse_options('') == {}
   with pytest.raises(ValueError, match='num_samples'):
     planner_lib.parse_options('samples=3')
   with pytest.raises(ValueError):
     planner_lib.make_config(method='newton')
-  assert planner_lib.make_config('fast', num_samples=8).replan_every == 2
+  assert planner_lib.make_config('responsive', num_samples=8).replan_every == 1
+
+
+@pytest.mark.filterwarnings('ignore:.*DISPLAY')  # dm_control.viewer imports GLFW; no window here.
+def test_viewer_keeps_the_dragged_goal_on_the_floor():
+  from dm_control.viewer import runtime  # pylint: disable=g-import-not-at-top
+  env = locogen_suite.load('locogen_ant', 'goto',
+                           task_kwargs={'random': 0, 'time_limit': float('inf')})
+  seen = []
+
+  def policy(time_step):
+    seen.append(env.physics.data.mocap_pos[0].copy())
+    return np.zeros(8)
+  viewer_runtime = runtime.Runtime(env, viewer_goal.keep_goal_on_floor(env, policy))
+  viewer_runtime.tick(0.0, False)  # Starts the episode.
+  data = env.physics.data
+  height, orientation = data.mocap_pos[0, 2], data.mocap_quat[0].copy()
+  for _ in range(3):  # As a Ctrl+right-drag (up and off the floor) and a rotation would leave it.
+    data.mocap_pos[0] = [2.0, -1.0, 0.7]
+    data.mocap_quat[0] = [0.5, 0.5, 0.5, 0.5]
+    viewer_runtime.single_step()
+  np.testing.assert_array_equal(seen[-1], [2.0, -1.0, height])
+  np.testing.assert_array_equal(data.mocap_quat[0], orientation)
+  np.testing.assert_array_equal(env.physics.goal_position(), [2.0, -1.0])
+  assert viewer_runtime.state == runtime.State.RUNNING  # No time limit.
+

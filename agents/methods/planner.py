@@ -16,14 +16,31 @@ one that needs no training, in the manner of MJPC's predictive sampling:
   4. Apply the plan's first control(s), shift the nominal forward by the steps taken (holding its
      last knot), and repeat.
 
-cost = -return + fall_cost * fell + control_cost * sum_t mean_u a_tu^2 + distance_cost * sum_t d_t
+cost = -return + fall_cost * fell + control_cost * sum_t mean_u a_tu^2
+       + upright_cost * sum_t (1 - upright_t) + distance_cost * sum_t d_t
   return:   the task's reward summed over the horizon's control steps. A fall ends it, as it ends
             the episode: the step that falls still earns its reward, later steps do not.
-  fell:     1 if the torso's z-axis went below the horizon (or the rollout diverged): the episode
-            would end there, and the short horizon alone undervalues the rest of it.
+  fell:     1 if the torso's z-axis went below the horizon (or below `fall_upright`), or the
+            rollout diverged: the episode would end there, which a short horizon undervalues.
   a_tu:     the controls. A small cost that keeps the planner from chattering at the limits.
+  upright:  the z-component of the torso's z-axis. The reward is flat for tilts under 30 degrees,
+            and a fall shows in a rollout only once it can no longer be avoided; keeping the
+            torso level is what stopped the falls at speed.
   d_t:      goto only, the distance (m) to the goal. The goto reward is flat inside the goal
             radius, so without it the planner parks at the radius' edge.
+
+The defaults were chosen by measurement on 2 shared cores (wall times there are noisy):
+  - 128 samples, 0.8 s horizon, 6 linear knots, replanning every 2nd step: 102k physics steps per
+    simulated second, 20 % fewer than the issue's prototype (0.5 s, 4 knots, every step), and with
+    the longer horizon it did not fall after a goal jump (3 of 3 moving-goal episodes) where the
+    0.5 s setting fell once in 3.
+  - noise 0.6 with upright_cost 0.5: walking along +x at 2.4-3.0 m/s with no falls (3 of 3).
+    With the 0.5 s setting: noise 0.3 alone walked at 2.2-2.6 m/s and fell in 2 of 2;
+    upright_cost 0.5 stopped the falls (2.2-2.6 m/s, 3 of 3); noise 0.6 on top raised the speed
+    to 3.0-3.1 m/s. fall_cost 50 instead of 10 changed nothing (the falls were seen too late),
+    nor did a fall_upright of 0.5 stop them.
+  - goto: 10 of 10 goals reached and held, no falls, with these defaults and with the
+    prototype's. MPPI needed a temperature of 0.02 (0.1: 1 of 2 goals); CEM reached 1 of 2.
 
 Rollouts start from mjSTATE_FULLPHYSICS (time, qpos, qvel, act, ...) and the warm start of the
 constraint solver; with both, and each control held for the substeps, a rollout reproduces
@@ -53,19 +70,25 @@ _CONTROL = mujoco.mjtState.mjSTATE_CTRL
 class PlannerConfig:
   """The planner's settings. The defaults are the measured ones (see the module docstring)."""
   method: str = 'sampling'  # One of METHODS.
-  horizon: float = 0.5  # Seconds planned ahead, rounded to whole control steps.
+  horizon: float = 0.8  # Seconds planned ahead, rounded to whole control steps.
   num_samples: int = 128  # Rollouts per plan, the nominal (and a proposal) included.
-  noise: float = 0.3  # Std of the knot noise, in control units (the range is [-1, 1]).
-  num_knots: int = 4  # Spline knots over the horizon; 2 or more.
+  noise: float = 0.6  # Std of the knot noise, in control units (the range is [-1, 1]).
+  num_knots: int = 6  # Spline knots over the horizon; 2 or more.
   interpolation: str = 'linear'  # One of INTERPOLATIONS.
-  replan_every: int = 1  # Control steps between plans; the plan runs open-loop in between.
+  replan_every: int = 2  # Control steps between plans; the plan runs open-loop in between.
   iterations: int = 1  # Sample-and-update rounds per plan.
-  fall_cost: float = 10.0  # Cost of a fall, in reward units (a horizon earns at most ~10).
+  fall_cost: float = 10.0  # Cost of a fall, in reward units (a horizon earns at most ~16).
+  # The planner charges `fall_cost` once the torso's upright drops below this, before the
+  # environment's fall (below 0), as an earlier warning. 0: the environment's test alone.
+  fall_upright: float = 0.0
   control_cost: float = 0.01  # Per control step, times the mean squared control.
   distance_cost: float = 0.1  # Goto only: per control step and metre of distance to the goal.
-  temperature: float = 0.1  # MPPI: in cost units; smaller weights the best samples more.
+  # Per control step, times 1 - the torso's upright (0 when level). The reward ignores tilts
+  # under 30 degrees; this keeps the torso level, which is what avoids falls at speed.
+  upright_cost: float = 0.5
+  temperature: float = 0.02  # MPPI: in cost units; smaller weights the best samples more.
   elite_fraction: float = 0.1  # CEM: the fraction of samples the mean and std are refitted to.
-  min_noise: float = 0.05  # CEM: the floor of its adapted std.
+  min_noise: float = 0.3  # CEM: the floor of its adapted std.
   nthread: int = 2  # Rollout threads; 0 or 1 rolls out on the calling thread.
   seed: int = 0  # Seeds the noise.
 
@@ -81,7 +104,8 @@ class PlannerConfig:
     for name in ('horizon', 'temperature', 'elite_fraction'):
       if not getattr(self, name) > 0:
         raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}.')
-    for name in ('noise', 'fall_cost', 'control_cost', 'distance_cost', 'min_noise', 'nthread'):
+    for name in ('noise', 'fall_cost', 'control_cost', 'distance_cost', 'upright_cost',
+                 'min_noise', 'nthread'):
       if getattr(self, name) < 0:
         raise ValueError(f'{name} must be non-negative, got {getattr(self, name)!r}.')
 
@@ -89,9 +113,10 @@ class PlannerConfig:
 # Named settings; `mpc_policy(env, preset=NAME, **overrides)`. 'default' is PlannerConfig().
 PRESETS = {
     'default': {},
-    # Plans half as often over a longer horizon: faster, and safer at speed.
-    'fast': dict(horizon=0.8, num_knots=6, replan_every=2),
-    # Twice the samples: better plans, half the speed.
+    # The issue's prototype setting: replans every step over a shorter horizon; 25 % more
+    # rollouts per simulated second, and it sees falls later.
+    'responsive': dict(horizon=0.5, num_knots=4, replan_every=1),
+    # Twice the samples: better plans at half the speed.
     'precise': dict(num_samples=256),
 }
 
@@ -181,8 +206,7 @@ class Planner:
   steps, and `advance(n)` shifts the nominal plan once n of them have been applied.
   """
 
-  def __init__(self, physics, task, control_timestep, config=None, proposal=None,
-               fallen=locogen_ant.rollout_fallen):
+  def __init__(self, physics, task, control_timestep, config=None, proposal=None):
     """Builds the planner.
 
     Args:
@@ -193,10 +217,10 @@ class Planner:
       proposal: Optional `proposal(observation) -> action`, such as a loaded policy's `actions`.
         Its closed-loop rollout, run on a copy of the physics, is one sample, so a network's
         behaviour is always among the candidates and the planner only ever improves on it.
-      fallen: `fallen(qpos) -> bool array`, the task's fall test on batches of states.
+        It costs one call (and one physics step) per control step of the horizon, per plan.
     """
     self.config = config = config or PlannerConfig()
-    self._task, self._proposal, self._fallen = task, proposal, fallen
+    self._task, self._proposal = task, proposal
     self._model = model = physics.model.ptr
     timestep = model.opt.timestep
     self.substeps = round(control_timestep / timestep)
@@ -222,12 +246,11 @@ class Planner:
       raise ValueError('num_samples must leave room for the nominal and the proposal.')
 
     # Where qpos and qvel sit in a full physics state: after every component of lower bit.
-    def offset(bit):
-      return mujoco.mj_stateSize(model, _STATE & (bit - 1))
-    self._qpos = slice(offset(mujoco.mjtState.mjSTATE_QPOS), None)
-    self._qpos = slice(self._qpos.start, self._qpos.start + model.nq)
-    self._qvel = slice(offset(mujoco.mjtState.mjSTATE_QVEL),
-                       offset(mujoco.mjtState.mjSTATE_QVEL) + model.nv)
+    def component(bit, size):
+      start = mujoco.mj_stateSize(model, _STATE & (bit - 1))
+      return slice(start, start + size)
+    self._qpos = component(mujoco.mjtState.mjSTATE_QPOS, model.nq)
+    self._qvel = component(mujoco.mjtState.mjSTATE_QVEL, model.nv)
     nstate, nstep = mujoco.mj_stateSize(model, _STATE), self.steps * self.substeps
 
     # Buffers for rollout(skip_checks=True), which neither checks, tiles nor allocates.
@@ -374,15 +397,20 @@ class Planner:
     scored = states[:, self._scored]
     qpos, qvel = scored[..., self._qpos], scored[..., self._qvel]
     rewards = self._task.rollout_reward(qpos, qvel, sensordata[:, self._scored], goal)
-    # A rollout that diverged stops its clock; count it as a fall.
+    # The Ant's fall test, as `Physics.has_fallen`; a rollout that diverged stops its clock, and
+    # counts as a fall too.
     expected = self._state[0] + (self._scored + 1) * self._timestep
-    fell = self._fallen(qpos) | (np.abs(scored[..., 0] - expected) > self._timestep / 2)
+    fell = (locogen_ant.rollout_fallen(qpos) |
+            (np.abs(scored[..., 0] - expected) > self._timestep / 2))
     # The step that falls earns its reward, as in the environment; the steps after it do not.
     counted = np.ones_like(rewards)
     counted[:, 1:] = np.cumprod(~fell[:, :-1], axis=1)
     costs = -(rewards * counted).sum(1)
-    costs += config.fall_cost * fell.any(1)
+    upright = locogen_ant.rollout_upright(qpos)
+    costs += config.fall_cost * (fell | (upright < config.fall_upright)).any(1)
     costs += config.control_cost * np.square(controls).mean(2).sum(1)
+    if config.upright_cost:
+      costs += config.upright_cost * (1 - upright).sum(1)
     if goal is not None and config.distance_cost:
       distance = np.hypot(goal[0] - qpos[..., 0], goal[1] - qpos[..., 1])
       costs += config.distance_cost * distance.sum(1)
