@@ -1,0 +1,32 @@
+"""Supervised regression of a policy's deterministic action onto target actions.
+
+Block-alternate training fits its general policy to the primitives' actions with it, and
+distillation fits a network to the planner's. During the fit the policy is in training mode,
+so the noise injection its config asks for (Mordatch et al. 2015) is on.
+"""
+
+import torch
+
+
+def regress(policy, inputs, targets, epochs, batch_size, learning_rate, seed=0):
+  """Fits `policy`'s mean to `targets` by minibatch MSE; returns the last epoch's mean loss.
+
+  The observation normaliser first takes in `inputs`, so the policy sees them as it will when
+  it acts.
+  """
+  inputs, targets = torch.as_tensor(inputs), torch.as_tensor(targets)
+  policy.normalizer.update(inputs)
+  optimizer = torch.optim.Adam(policy.mean.parameters(), lr=learning_rate)
+  generator = torch.Generator().manual_seed(seed)
+  policy.train()
+  loss_sum = 0.0
+  for _ in range(epochs):
+    loss_sum, batches = 0.0, 0
+    for index in torch.randperm(len(inputs), generator=generator).split(batch_size):
+      loss = (policy(inputs[index]) - targets[index]).pow(2).sum(-1).mean()
+      optimizer.zero_grad()
+      loss.backward()
+      optimizer.step()
+      loss_sum, batches = loss_sum + loss.item(), batches + 1
+  policy.eval()
+  return loss_sum / max(batches, 1)

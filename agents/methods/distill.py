@@ -1,0 +1,163 @@
+"""`distill`: the sampling planner distilled into a network, DAgger-style (Approach 1's expert).
+
+  iteration 0:  the planner drives; every visited state is labelled with its action.
+  iteration k:  each step, the planner's action is taken with probability beta^k, else the
+                network's, so the network meets the states its own mistakes lead to; every
+                visited state is labelled with the planner's action there.
+  after each:   regress the network onto all the labels so far (DAgger's aggregate dataset),
+                with the run's noise injection (--noise_obs, --noise_hidden) during the fit.
+
+Labelling runs the planner on both cores (its rollouts are multi-threaded), one environment at
+a time. The dataset is checkpointed with the network every --checkpoint_interval seconds and at
+the end of each iteration, so a kill loses at most that much labelling, and --resume goes on.
+After each iteration the network alone runs `eval_episodes` episodes: distill.csv holds success
+and falls against labels and wall time, the curve the method is judged by.
+"""
+
+import dataclasses
+import time
+
+import numpy as np
+import torch
+
+from agents import environments
+from agents import loggers
+from agents import networks
+from agents import observations
+from agents import policies
+from agents import training
+from agents.learners import regression
+from agents.methods import planner as planner_lib
+import locogen_suite
+
+NAME = 'distill'
+HELP = 'the sampling planner distilled into a network (DAgger)'
+TASKS = ('goto', 'walk')
+PRESET = dict(hidden=(128, 128), activation='tanh')
+POLICY_KINDS = {}
+CONTROLLERS = {'distill': 'goto_distill.pt'}
+LOG = 'distill'
+
+
+@dataclasses.dataclass
+class DistillConfig:
+  iterations: int = 8
+  labels_per_iteration: int = 5000  # Control steps labelled by the planner per iteration.
+  beta: float = 0.5  # The planner acts with probability beta^k in iteration k.
+  # The labelling planner: every step planned afresh (a label is the plan's first action), with
+  # half the samples of the planner's default to keep labels cheap.
+  num_samples: int = 64
+  horizon: float = 0.8
+  regression_epochs: int = 30
+  regression_batch_size: int = 256
+  regression_learning_rate: float = 1e-3
+  eval_episodes: int = 10
+
+  def validate(self):
+    if self.iterations < 1 or self.labels_per_iteration < 1 or self.eval_episodes < 0:
+      raise ValueError('iterations and labels_per_iteration must be positive, eval_episodes '
+                       'non-negative.')
+    if not 0 <= self.beta <= 1:
+      raise ValueError(f'beta must be in [0, 1], got {self.beta!r}.')
+
+
+def _run_student(policy, domain, task, episodes, seed):
+  """Success and fall rates of `policy` alone over `episodes` seeded episodes."""
+  env = locogen_suite.load(domain, task, task_kwargs={'random': seed})
+  successes = falls = 0
+  for _ in range(episodes):
+    timestep = env.reset()
+    while not timestep.last():
+      timestep = env.step(policy(timestep))
+    falls += timestep.discount == 0
+    successes += bool(getattr(env.task, 'success', lambda physics: False)(env.physics))
+  env.close()
+  return successes / max(episodes, 1), falls / max(episodes, 1)
+
+
+def train(config, run, progress=True):
+  settings = run.settings(DistillConfig())
+  settings.validate()
+  torch.set_num_threads(1)  # The planner's rollout threads get the cores.
+  env = locogen_suite.load(config.domain, config.task,
+                           task_kwargs=dict(config.task_kwargs, random=config.seed))
+  facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
+  spec = env.observation_spec()
+  keys = environments.observation_keys(facts, spec)
+  network = training.network_config(config, spec, env.action_spec().shape[0], keys)
+  student = networks.GaussianPolicy(network).eval()
+  expert = planner_lib.mpc_policy(env, num_samples=settings.num_samples,
+                                  horizon=settings.horizon, replan_every=1, seed=config.seed)
+  description = {'task': config.task, 'domain': config.domain, 'agent': NAME,
+                 'network': network.to_dict(), 'settings': dataclasses.asdict(settings)}
+  inputs, targets = [], []
+  iteration = labels = 0
+  wall = 0.0
+  state = run.restore(description)
+  if state is not None:
+    student.load_state_dict(state['policy'])
+    inputs, targets = [state['inputs'].numpy()], [state['targets'].numpy()]
+    iteration, labels, wall = int(state['iteration']), int(state['labels']), state['wall_seconds']
+  random = np.random.RandomState([config.seed, iteration, labels])
+  metadata = dict(training.policy_metadata(config, run), training_log=run.file(LOG + '.csv'))
+  radius = training.stop_radius(config)
+  started = time.time() - wall
+
+  def checkpoint_state():
+    return {'policy': student.state_dict(), 'iteration': iteration, 'labels': labels,
+            'counter': {'steps': labels}, 'updates': iteration,
+            'wall_seconds': time.time() - started,
+            'inputs': torch.from_numpy(np.concatenate(inputs or [np.zeros((0, network.obs_dim),
+                                                                          np.float32)])),
+            'targets': torch.from_numpy(np.concatenate(targets or [np.zeros(
+                (0, network.action_dim), np.float32)]))}
+
+  checkpointer = run.checkpointer(description, checkpoint_state, config.checkpoint_interval)
+  total = settings.iterations * settings.labels_per_iteration
+  bar = loggers.ProgressBar(total, labels) if progress else None
+  log = run.logger(LOG)
+  acting = policies.PolicyFunction(student, {})
+  try:
+    while iteration < settings.iterations:
+      beta = settings.beta ** iteration
+      timestep = env.reset()
+      while labels < (iteration + 1) * settings.labels_per_iteration:
+        if timestep.last():
+          timestep = env.reset()
+        label = expert(timestep)
+        inputs.append(observations.flatten(timestep.observation, keys)[None])
+        targets.append(label.astype(np.float32)[None])
+        action = label if random.uniform() < beta else acting(timestep)
+        timestep = env.step(action)
+        labels += 1
+        if bar is not None and labels % 100 == 0:
+          bar.write({'steps': labels})
+        checkpointer.maybe_save()
+      data_in, data_out = np.concatenate(inputs), np.concatenate(targets)
+      inputs, targets = [data_in], [data_out]
+      loss = regression.regress(student, data_in, data_out, settings.regression_epochs,
+                                settings.regression_batch_size,
+                                settings.regression_learning_rate, seed=config.seed + iteration)
+      iteration += 1
+      success, falls = _run_student(acting if radius is None else
+                                    policies.StopAtGoal(acting, radius),
+                                    config.domain, 'goto', settings.eval_episodes,
+                                    seed=config.seed + 1000)
+      row = {'iteration': iteration, 'beta': beta, 'labels': labels,
+             'wall_seconds': time.time() - started, 'regression_loss': loss,
+             'goto_success': success, 'goto_falls': falls,
+             'planner_real_time_factor': expert.real_time_factor}
+      log.write(dict(row, steps=labels))
+      if progress:
+        print('\n' + ', '.join(f'{k} {v:.3g}' for k, v in row.items()), flush=True)
+      checkpointer.maybe_save(force=True)
+      policies.save_policy(run.policy_path, student, metadata, stop_at_goal=radius)
+  finally:
+    checkpointer.maybe_save(force=True)
+    policies.save_policy(run.policy_path, student, metadata, stop_at_goal=radius)
+    log.close()
+    expert.close()
+    env.close()
+    if bar is not None:
+      bar.close()
+  return run.policy_path
