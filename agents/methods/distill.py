@@ -88,8 +88,10 @@ def train(config, run, progress=True):
   student = networks.GaussianPolicy(network).eval()
   expert = planner_lib.mpc_policy(env, num_samples=settings.num_samples,
                                   horizon=settings.horizon, replan_every=1, seed=config.seed)
+  # Like --num_steps elsewhere, `iterations` may grow on --resume: a run can be extended.
   description = {'task': config.task, 'domain': config.domain, 'agent': NAME,
-                 'network': network.to_dict(), 'settings': dataclasses.asdict(settings)}
+                 'network': network.to_dict(),
+                 'settings': dict(dataclasses.asdict(settings), iterations=None)}
   inputs, targets = [], []
   iteration = labels = 0
   wall = 0.0
