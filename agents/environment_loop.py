@@ -7,6 +7,10 @@ with steps/s, through the injected logger; totals go to the injected counter. An
 whose one step spans several control steps (a selector's) reports them in
 `info['control_steps']` and a mean reward per control step; returns, steps and episode lengths
 are then counted in control steps.
+
+`request_stop()` (what agents/run.py calls on Ctrl-C, SIGTERM and SIGHUP) makes every loop raise
+KeyboardInterrupt at the start of its next step: between steps, where the learner, the
+environments and the logs are consistent, rather than wherever the signal lands.
 """
 
 import time
@@ -16,6 +20,22 @@ import numpy as np
 
 from agents import counting
 from agents import vector_env
+
+_stop = {'requested': False, 'on_stop': None}
+
+
+def request_stop(on_stop=None):
+  """Asks every running loop to stop at its next step; `on_stop()` is called when one does."""
+  _stop.update(requested=True, on_stop=on_stop)
+
+
+def _stop_if_requested():
+  if _stop['requested']:
+    on_stop = _stop['on_stop']
+    _stop.update(requested=False, on_stop=None)
+    if on_stop is not None:
+      on_stop()
+    raise KeyboardInterrupt
 
 
 class _BatchOfOne:
@@ -67,6 +87,7 @@ class EnvironmentLoop:
     start = time.time()
     while ((num_steps is None or steps < num_steps) and
            (num_episodes is None or episodes < num_episodes)):
+      _stop_if_requested()
       action = self._actor.select_action(self._timestep.observation)
       timestep = self._environment.step(action)
       self._actor.observe(action, timestep)

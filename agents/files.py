@@ -2,7 +2,20 @@
 
 import contextlib
 import os
-import tempfile
+import secrets
+
+_PREFIX = '.tmp-'  # Temporary files are .tmp-PID-RANDOM.EXT beside their target.
+
+
+def _fsync_folder(folder):
+  # The rename is only durable once the folder's entry is on disk too.
+  descriptor = os.open(folder, os.O_RDONLY | getattr(os, 'O_DIRECTORY', 0))
+  try:
+    os.fsync(descriptor)
+  except OSError:  # Some file systems cannot sync folders; the rename is still atomic.
+    pass
+  finally:
+    os.close(descriptor)
 
 
 @contextlib.contextmanager
@@ -10,20 +23,27 @@ def atomic_path(path):
   """Yields a temporary path next to `path`; on success it is flushed and renamed over `path`."""
   folder = os.path.dirname(os.path.abspath(path))
   os.makedirs(folder, exist_ok=True)
-  handle, temporary = tempfile.mkstemp(dir=folder, prefix='.tmp-',
-                                       suffix=os.path.splitext(path)[1])
-  os.close(handle)
+  temporary = os.path.join(
+      folder, f'{_PREFIX}{os.getpid()}-{secrets.token_hex(6)}{os.path.splitext(path)[1]}')
+  # Created with mode 0o666, which the kernel reduces by the umask: the usual rights, with no
+  # os.umask() call (that sets the mask for every thread while it reads it).
+  os.close(os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
   try:
     yield temporary
     with open(temporary, 'rb+') as f:
       os.fsync(f.fileno())
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(temporary, 0o666 & ~mask)  # mkstemp makes files private; give the usual rights.
     os.replace(temporary, path)
+    _fsync_folder(folder)
   finally:
     if os.path.exists(temporary):
       os.remove(temporary)
+
+
+def write_bytes(path, data):
+  """Writes `data` to `path` atomically."""
+  with atomic_path(path) as temporary:
+    with open(temporary, 'wb') as f:
+      f.write(data)
 
 
 def write_text(path, text):
@@ -31,3 +51,33 @@ def write_text(path, text):
   with atomic_path(path) as temporary:
     with open(temporary, 'w') as f:
       f.write(text)
+
+
+def _alive(pid):
+  try:
+    os.kill(pid, 0)
+  except ProcessLookupError:
+    return False
+  except PermissionError:  # Someone else's process.
+    return True
+  return True
+
+
+def remove_stale_temporaries(folder):
+  """Removes the temporary files in `folder` left by writers that died (a kill -9 mid-write).
+
+  Returns their names. A file of a writer that is still running (its PID is in the name) stays.
+  """
+  removed = []
+  for name in sorted(os.listdir(folder)):
+    if not name.startswith(_PREFIX):
+      continue
+    pid = name[len(_PREFIX):].split('-')[0]
+    if pid.isdigit() and _alive(int(pid)):
+      continue
+    try:
+      os.remove(os.path.join(folder, name))
+      removed.append(name)
+    except (FileNotFoundError, IsADirectoryError, PermissionError):
+      pass
+  return removed

@@ -1,10 +1,14 @@
 """Loggers: each takes one dict per `write`, so terminal, CSV and TensorBoard are interchangeable."""
 
+import collections
 import csv
+import io
 import math
 import os
 import sys
 import time
+
+from agents import files
 
 
 class Logger:
@@ -56,6 +60,40 @@ class CSVLogger(Logger):
     self._file.close()
 
 
+def trim_csv(path, max_steps, key='steps'):
+  """Keeps the rows of CSV file `path` whose `key` is at most `max_steps`; returns how many went.
+
+  A resumed run calls it with its checkpoint's step count, so the rows written after that
+  checkpoint (which the run now does again) are not kept twice and the steps always increase. A
+  torn last line, from a kill mid-write, goes too. With `max_steps=None` the file is removed.
+  """
+  if not os.path.exists(path):
+    return 0
+  with open(path, newline='') as f:
+    text = f.read()
+  rows = list(csv.reader(io.StringIO(text)))
+  if max_steps is None or not rows:
+    os.remove(path)
+    return max(len(rows) - 1, 0)
+  header, body = rows[0], rows[1:]
+  if key not in header:
+    return 0
+  if body and not text.endswith('\n'):
+    body = body[:-1]  # Torn by a kill mid-write.
+
+  def keep(row):
+    try:
+      return len(row) == len(header) and float(row[header.index(key)]) <= max_steps
+    except ValueError:
+      return False
+  kept = [row for row in body if keep(row)]
+  if len(kept) < len(rows) - 1:
+    out = io.StringIO()
+    csv.writer(out).writerows([header] + kept)
+    files.write_text(path, out.getvalue())
+  return len(rows) - 1 - len(kept)
+
+
 class TensorBoardLogger(Logger):
   """Writes scalars to TensorBoard, keyed by the counter `step_key`."""
 
@@ -89,23 +127,42 @@ def _human(n):
   return f'{n:.0f}'
 
 
+def _duration(seconds):
+  if seconds < 60:
+    return f'{seconds:.0f} s'
+  if seconds < 5400:
+    return f'{seconds / 60:.0f} min'
+  return f'{seconds / 3600:.1f} h'
+
+
 class ProgressBar(Logger):
   """One terminal line: a bar, steps, steps/s, mean recent return and speed (m/s), and ETA.
 
   It redraws in place on a terminal and prints a line every `interval` seconds otherwise (for
-  log files and nohup). Each write may carry any of: steps, episode_return, speed.
+  log files and nohup). Each write may carry any of: steps, episode_return, speed. The rate, and
+  the ETA from it, are measured over the last `window` seconds of writes, so start-up time (the
+  environments' workers, a resumed run's loading) does not inflate the ETA. `state()` and
+  `restore()` carry the running averages across a resume.
   """
 
-  def __init__(self, total_steps, initial_steps=0, interval=10.0, stream=None, width=24):
+  def __init__(self, total_steps, initial_steps=0, interval=10.0, stream=None, width=24,
+               window=60.0):
     self._total = total_steps
     self._stream = stream or sys.stderr
     self._tty = self._stream.isatty()
     self._interval = 0.2 if self._tty else interval
     self._width = width
-    self._start_time, self._start_steps = time.time(), initial_steps
+    self._window = window
+    self._samples = collections.deque()  # (time, steps) of recent writes.
     self._steps = initial_steps
     self._last_draw = 0.0
     self._recent = {}
+
+  def state(self):
+    return dict(self._recent)
+
+  def restore(self, state):
+    self._recent.update({k: float(v) for k, v in dict(state or {}).items()})
 
   def write(self, values):
     self._steps = values.get('steps', self._steps)
@@ -115,22 +172,37 @@ class ProgressBar(Logger):
         old = self._recent.get(key)
         self._recent[key] = values[key] if old is None else 0.98 * old + 0.02 * values[key]
     now = time.time()
+    self._samples.append((now, self._steps))
+    while len(self._samples) > 2 and now - self._samples[1][0] >= self._window:
+      self._samples.popleft()
     if now - self._last_draw >= self._interval:
       self._last_draw = now
       self._draw(now)
 
+  def rate(self):
+    """Steps per second over the recent window, or None before there are two writes."""
+    if len(self._samples) < 2:
+      return None
+    (t0, s0), (t1, s1) = self._samples[0], self._samples[-1]
+    return (s1 - s0) / (t1 - t0) if t1 > t0 and s1 > s0 else None
+
   def _draw(self, now, end='\r'):
-    fraction = min(1.0, self._steps / max(self._total, 1))
+    del now
+    fraction = min(1.0, max(self._steps, 0) / max(self._total, 1))
     filled = int(fraction * self._width)
-    rate = (self._steps - self._start_steps) / max(now - self._start_time, 1e-9)
-    eta = (self._total - self._steps) / rate if rate > 0 else float('inf')
+    rate = self.rate()
     parts = [f'[{"#" * filled}{"." * (self._width - filled)}]',
-             f'{_human(self._steps)}/{_human(self._total)} steps', f'{_human(rate)} steps/s']
+             f'{_human(self._steps)}/{_human(self._total)} steps',
+             f'{"?" if rate is None else _human(rate)} steps/s']
     if 'episode_return' in self._recent:
       parts.append(f'return {self._recent["episode_return"]:.1f}')
     if 'speed' in self._recent:
       parts.append(f'speed {self._recent["speed"]:.2f} m/s')
-    parts.append(f'ETA {eta / 60:.0f} min' if math.isfinite(eta) else 'ETA ?')
+    remaining = max(self._total - self._steps, 0)
+    if remaining == 0:
+      parts.append('ETA 0 s')
+    else:
+      parts.append('ETA ?' if rate is None else f'ETA {_duration(remaining / rate)}')
     line = '  '.join(parts)
     self._stream.write(line + (end if self._tty else '\n'))
     self._stream.flush()

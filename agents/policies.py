@@ -9,16 +9,22 @@ This module reads the 'gaussian' kind (one MLP policy: a primitive, a flat polic
 command-conditioned general policy) itself; the methods that write other kinds register their
 loaders (`agents/registry.py`). A file that references other policy files (a selector's
 primitives) names each by its path relative to itself, with its SHA-256, so that a replaced
-primitive is refused instead of silently driving a selector trained on another.
+primitive is refused instead of silently driving a selector trained on another. References
+stay inside the referencing file's folder: `references` copies primitives from elsewhere beside it.
+
+Every field a loader reads is checked (`field`): a damaged or hand-edited file gives one
+CheckpointError naming the field, never a KeyError at load or a ZeroDivisionError at step two.
 """
 
 import hashlib
+import math
 import os
 
 import numpy as np
 import torch
 
 from agents import checkpointing
+from agents import files
 from agents import networks
 from agents import observations
 from agents import registry
@@ -26,6 +32,47 @@ from agents import registry
 FORMAT = 'locogen-policy'
 VERSION = 1
 GAUSSIAN = 'gaussian'
+_ACTIVATIONS = ('tanh', 'relu', 'elu')
+_REQUIRED = object()
+
+
+def field(path, state, name, valid, expected, default=_REQUIRED, where=''):
+  """`state[name]` if `valid(value)` holds; else a CheckpointError naming the field.
+
+  `expected` says in words what the field must hold; `default` is returned when it is absent
+  (without a default, absence is an error). `where` prefixes the name, e.g. 'metadata.'.
+  """
+  if not isinstance(state, dict):
+    raise checkpointing.CheckpointError(
+        f'{path!r}: {where.rstrip(".") or "the file"} must be a dict, got {type(state).__name__}.')
+  if name not in state:
+    if default is _REQUIRED:
+      raise checkpointing.CheckpointError(f'{path!r} lacks {where}{name} ({expected}).')
+    return default
+  value = state[name]
+  try:
+    ok = bool(valid(value))
+  except (TypeError, ValueError):
+    ok = False
+  if not ok:
+    raise checkpointing.CheckpointError(
+        f'{path!r} has an invalid {where}{name}: {repr(value)[:80]} (expected {expected}).')
+  return value
+
+
+def is_number(value):
+  """A finite int or float (not a bool)."""
+  return (isinstance(value, (int, float)) and not isinstance(value, bool) and
+          math.isfinite(value))
+
+
+def is_count(value):
+  """An int of at least 1 (not a bool)."""
+  return isinstance(value, int) and not isinstance(value, bool) and value >= 1
+
+
+def is_dict(value):
+  return isinstance(value, dict)
 
 
 def save(path, kind, **contents):
@@ -33,8 +80,8 @@ def save(path, kind, **contents):
   checkpointing.save(dict(format=FORMAT, version=VERSION, kind=kind, **contents), path)
 
 
-def save_policy(path, policy, metadata=None, stop_at_goal=None):
-  """Writes a GaussianPolicy, with what is needed to rebuild it, to `path` atomically.
+def save_network_policy(path, kind, policy, metadata=None, stop_at_goal=None):
+  """Writes a policy module built from a NetworkConfig (its config and weights) atomically.
 
   `stop_at_goal`, a radius, records that the policy walks along a unit heading command and is
   run on goto through `StopAtGoal` with that radius.
@@ -42,8 +89,13 @@ def save_policy(path, policy, metadata=None, stop_at_goal=None):
   metadata = dict(metadata or {})
   if stop_at_goal is not None:
     metadata.update(command='direction', stop_radius=float(stop_at_goal))
-  save(path, GAUSSIAN, network_config=policy.config.to_dict(), state_dict=policy.state_dict(),
+  save(path, kind, network_config=policy.config.to_dict(), state_dict=policy.state_dict(),
        metadata=metadata)
+
+
+def save_policy(path, policy, metadata=None, stop_at_goal=None):
+  """Writes a GaussianPolicy (see `save_network_policy`)."""
+  save_network_policy(path, GAUSSIAN, policy, metadata, stop_at_goal)
 
 
 def sha256(path):
@@ -51,30 +103,86 @@ def sha256(path):
     return hashlib.sha256(f.read()).hexdigest()
 
 
+def _folder(path):
+  return os.path.realpath(os.path.dirname(os.path.abspath(path)))
+
+
+def _inside(folder, path):
+  return os.path.commonpath([folder, path]) == folder
+
+
 def references(path, policy_paths):
-  """[{task, path relative to the file at `path`, sha256}] for `{task: policy path}`."""
-  folder = os.path.dirname(os.path.abspath(path))
-  return [{'task': task, 'path': os.path.relpath(os.path.abspath(p), folder), 'sha256': sha256(p)}
-          for task, p in policy_paths.items()]
+  """[{task, path relative to the file at `path`, sha256}] for `{task: policy path}`.
+
+  A policy outside the folder of `path` is copied into it first, as TASK.pt (a run folder then
+  holds its selector and the primitives it selects among), since references may not leave it.
+  """
+  folder = _folder(path)
+  referenced = []
+  for task, source in policy_paths.items():
+    with open(source, 'rb') as f:
+      data = f.read()
+    digest = hashlib.sha256(data).hexdigest()
+    target = os.path.realpath(source)
+    if not _inside(folder, target):
+      target = os.path.join(folder, f'{task}.pt')
+      if not os.path.exists(target):
+        files.write_bytes(target, data)
+      elif sha256(target) != digest:
+        raise ValueError(f'Cannot copy primitive {source!r} beside {path!r}: a different '
+                         f'{task}.pt is there already.')
+    referenced.append({'task': task, 'path': os.path.relpath(target, folder), 'sha256': digest})
+  return referenced
+
+
+def _reference_file(path, folder, index, relative):
+  """The primitive file reference `index` names, inside `folder`, or a CheckpointError."""
+  candidate = os.path.realpath(os.path.join(folder, relative))
+  if not (_inside(folder, candidate) and os.path.isfile(candidate)):
+    # Files copied elsewhere keep their primitives beside them.
+    beside = os.path.realpath(os.path.join(folder, os.path.basename(relative)))
+    if _inside(folder, beside) and os.path.isfile(beside):
+      return beside
+    where = 'inside its folder' if _inside(folder, candidate) else 'outside its folder, refused'
+    raise checkpointing.CheckpointError(
+        f'{path!r} needs primitive {relative!r} (primitives[{index}]: {where}), which is not '
+        f'there nor beside it; copy the primitive into {folder}.')
+  return candidate
 
 
 def load_references(path, referenced):
-  """`{task: policy}` for the `references` stored in the file at `path`, checked by SHA-256."""
-  folder = os.path.dirname(os.path.abspath(path))
+  """`{task: PolicyFunction}` for the `references` stored in the file at `path`.
+
+  Each must lie in the folder of `path` (its real path, links resolved) and match its SHA-256;
+  it is hashed and loaded from the same bytes, read once. Each must be a plain network policy
+  (a primitive), not a selector, a steer file or a policy behind `StopAtGoal`.
+  """
+  if not isinstance(referenced, list) or not referenced:
+    raise checkpointing.CheckpointError(
+        f'{path!r} has an invalid primitives: {repr(referenced)[:80]} (expected a non-empty list '
+        'of references).')
+  folder = _folder(path)
   loaded = {}
-  for reference in referenced:
-    primitive = os.path.join(folder, reference['path'])
-    if not os.path.isfile(primitive):  # Copied elsewhere with its primitives beside it.
-      primitive = os.path.join(folder, os.path.basename(reference['path']))
-    if not os.path.isfile(primitive):
-      raise checkpointing.CheckpointError(
-          f'{path!r} needs primitive {reference["path"]!r} (relative to it, or beside it), '
-          'which is missing.')
-    if sha256(primitive) != reference['sha256']:
+  for index, reference in enumerate(referenced):
+    where = f'primitives[{index}].'
+    task = field(path, reference, 'task', lambda v: isinstance(v, str) and v not in loaded,
+                 'a task name, once', where=where)
+    relative = field(path, reference, 'path', lambda v: isinstance(v, str) and v,
+                     'a path relative to the file', where=where)
+    digest = field(path, reference, 'sha256', lambda v: isinstance(v, str) and len(v) == 64,
+                   'a SHA-256 in hex', where=where)
+    primitive = _reference_file(path, folder, index, relative)
+    data = checkpointing.read(primitive)
+    if hashlib.sha256(data).hexdigest() != digest:
       raise checkpointing.CheckpointError(
           f'{primitive!r} is not the primitive {path!r} was made with (its SHA-256 differs); '
           'retrain it with the current primitives.')
-    loaded[reference['task']] = load_policy(primitive)
+    policy = _from_state(primitive, checkpointing.decode(data, primitive))
+    if type(policy) is not PolicyFunction:  # pylint: disable=unidiomatic-typecheck
+      raise checkpointing.CheckpointError(
+          f'{path!r}: primitives[{index}] ({primitive!r}) is a {type(policy).__name__}, not a '
+          'primitive (a plain network policy).')
+    loaded[task] = policy
   return loaded
 
 
@@ -88,13 +196,39 @@ def primitive_paths(directory, tasks):
   return paths
 
 
+def network_config(path, state):
+  """The NetworkConfig in the file's `network_config`, each field checked."""
+  values = field(path, state, 'network_config', is_dict, 'a dict of the network\'s settings')
+  where = 'network_config.'
+  check = lambda name, valid, expected, **kw: field(path, values, name, valid, expected,
+                                                    where=where, **kw)
+  check('obs_keys', lambda v: isinstance(v, (list, tuple)) and v and
+        all(isinstance(k, str) for k in v), 'a list of observation names')
+  check('obs_dim', is_count, 'a positive int')
+  check('action_dim', is_count, 'a positive int')
+  check('hidden', lambda v: isinstance(v, (list, tuple)) and all(map(is_count, v)),
+        'a list of positive layer sizes')
+  check('activation', lambda v: v in _ACTIVATIONS, f'one of {list(_ACTIVATIONS)}')
+  for name in ('noise_obs', 'noise_hidden'):
+    check(name, lambda v: is_number(v) and v >= 0, 'a finite std >= 0', default=0.0)
+  check('init_log_std', is_number, 'a finite number', default=-0.5)
+  try:
+    return networks.NetworkConfig.from_dict(values)
+  except TypeError as e:
+    raise checkpointing.CheckpointError(f'{path!r} has an invalid network_config: {e}.') from e
+
+
 def build(path, state, module_class, **kwargs):
   """`module_class(config, **kwargs)` with the file's network config and weights, in eval mode."""
+  config = network_config(path, state)
+  weights = field(path, state, 'state_dict', is_dict, 'a dict of tensors')
   try:
-    module = module_class(networks.NetworkConfig.from_dict(state['network_config']), **kwargs)
-    module.load_state_dict(state['state_dict'])
+    module = module_class(config, **kwargs)
+    module.load_state_dict(weights)
   except (KeyError, TypeError, ValueError, RuntimeError) as e:
-    raise checkpointing.CheckpointError(f'{path!r} does not match its network config: {e}') from e
+    reason = (str(e).strip().splitlines() or [''])[0][:200]
+    raise checkpointing.CheckpointError(
+        f'{path!r}: its state_dict does not match its network_config ({reason}).') from e
   return module.eval()
 
 
@@ -152,21 +286,34 @@ def wrappers(policy):
   return labels
 
 
-def _load_gaussian(path, state):
-  metadata = state.get('metadata', {})
-  policy = PolicyFunction(build(path, state, networks.GaussianPolicy), metadata)
-  if metadata.get('command') == 'direction':
-    return StopAtGoal(policy, metadata.get('stop_radius', 0.0))
+def load_network_policy(path, state, module_class):
+  """The policy of a file written by `save_network_policy`, through the wrapper it records."""
+  metadata = field(path, state, 'metadata', is_dict, 'a dict', default={})
+  policy = PolicyFunction(build(path, state, module_class), metadata)
+  command = field(path, metadata, 'command', lambda v: v == 'direction',
+                  "'direction' or absent", default=None, where='metadata.')
+  if command == 'direction':
+    radius = field(path, metadata, 'stop_radius', lambda v: is_number(v) and v >= 0,
+                   'a finite radius >= 0 (m)', where='metadata.')
+    return StopAtGoal(policy, radius)
   return policy
+
+
+def _load_gaussian(path, state):
+  return load_network_policy(path, state, networks.GaussianPolicy)
 
 
 def load_policy(path):
   """Loads a policy file; returns `policy(time_step) -> action`."""
-  state = checkpointing.load(path)
+  return _from_state(path, checkpointing.load(path))
+
+
+def _from_state(path, state):
   if not isinstance(state, dict) or state.get('format') != FORMAT:
     raise checkpointing.CheckpointError(f'{path!r} is not a locogen policy file.')
   kind = state.get('kind')
-  load = _load_gaussian if kind == GAUSSIAN else registry.policy_loader(kind)
+  load = (_load_gaussian if kind == GAUSSIAN else
+          registry.policy_loader(kind) if isinstance(kind, str) else None)
   if state.get('version') != VERSION or load is None:
     raise checkpointing.CheckpointError(
         f'{path!r} has version {state.get("version")!r} and kind {kind!r}; this locogen reads '

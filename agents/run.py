@@ -10,10 +10,13 @@ Steps are always control steps of the environment, so budgets compare across age
 The run writes checkpoint.pt (every --checkpoint_interval seconds and at the end), policy.pt,
 episodes.csv, learner.csv and eval.json to its workdir (default runs/TASK_AGENT_sSEED), and ends
 with a deterministic evaluation. After a kill, the same command with --resume continues.
+Ctrl-C, SIGTERM and SIGHUP (what `timeout`, `kill`, schedulers and container stops send) all save
+the checkpoint and end the run with one line and exit status 128 + the signal's number.
 """
 
 import json
 import os
+import signal
 import sys
 
 if __package__ in (None, ''):  # Run as a script: make the repository's packages importable.
@@ -25,12 +28,14 @@ from absl import flags
 
 import locogen_suite
 from agents import checkpointing
+from agents import environment_loop
 from agents import evaluate
 from agents import experiment
 from agents import files
 from agents import policies
 from agents import registry
 from agents import run_directory
+from agents import vector_env
 
 _TASKS = sorted({task for _, task in locogen_suite.ALL_TASKS})
 _DEFAULTS = experiment.TrainConfig()
@@ -82,6 +87,28 @@ def _check_network(value):
 
 
 FLAGS = flags.FLAGS
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+_LATE_SECONDS = 5.0  # How long a stop may wait for the loop before it is raised where it lands.
+_stopping = {'signal': None}
+
+
+def _raise_now(unused_signum, unused_frame):
+  raise KeyboardInterrupt
+
+
+def _stop(signum, unused_frame):
+  """Ctrl-C, SIGTERM and SIGHUP: stop at the training loop's next step, which saves the run.
+
+  A KeyboardInterrupt raised wherever the signal lands can be lost (Python drops exceptions
+  raised in finalizers), so the loop raises it between steps. Outside the loop (loading, the
+  evaluation) it is raised after _LATE_SECONDS; a second signal raises it at once.
+  """
+  if _stopping['signal'] is not None:
+    raise KeyboardInterrupt
+  _stopping['signal'] = signum
+  environment_loop.request_stop(on_stop=lambda: signal.setitimer(signal.ITIMER_REAL, 0))
+  signal.signal(signal.SIGALRM, _raise_now)
+  signal.setitimer(signal.ITIMER_REAL, _LATE_SECONDS)
 
 
 def main(argv):
@@ -96,20 +123,28 @@ def main(argv):
       activation=FLAGS.activation, checkpoint_interval=FLAGS.checkpoint_interval,
       primitives=FLAGS.primitives, act_every=FLAGS.act_every,
       learner_overrides=dict(item.split('=') for item in FLAGS.learner))
+  for signum in _STOP_SIGNALS:
+    signal.signal(signum, _stop)
   try:
     policy_path = experiment.train(config)
+    print(f'policy: {policy_path}')
+    if FLAGS.eval_episodes:
+      metrics, _ = evaluate.evaluate(policies.load_policy(policy_path), FLAGS.task,
+                                     episodes=FLAGS.eval_episodes, seed=FLAGS.seed + 1000)
+      files.write_text(os.path.join(workdir, 'eval.json'), json.dumps(metrics, indent=2))
+      print('evaluation (deterministic, %d episodes):' % FLAGS.eval_episodes)
+      for key, value in metrics.items():
+        print(f'  {key:>20}: {value:.3f}' if isinstance(value, float) else f'  {key:>20}: {value}')
   except (ValueError, checkpointing.CheckpointError) as e:
     sys.exit(f'error: {e}')
+  except vector_env.WorkerError as e:
+    sys.exit(f'error: {e} The checkpoint in {workdir} is saved; add --resume to continue.')
   except KeyboardInterrupt:
-    sys.exit(f'\ninterrupted: the checkpoint in {workdir} is saved; add --resume to continue.')
-  print(f'policy: {policy_path}')
-  if FLAGS.eval_episodes:
-    metrics, _ = evaluate.evaluate(policies.load_policy(policy_path), FLAGS.task,
-                                   episodes=FLAGS.eval_episodes, seed=FLAGS.seed + 1000)
-    files.write_text(os.path.join(workdir, 'eval.json'), json.dumps(metrics, indent=2))
-    print('evaluation (deterministic, %d episodes):' % FLAGS.eval_episodes)
-    for key, value in metrics.items():
-      print(f'  {key:>20}: {value:.3f}' if isinstance(value, float) else f'  {key:>20}: {value}')
+    signal.setitimer(signal.ITIMER_REAL, 0)
+    signum = _stopping['signal'] or signal.SIGINT
+    print(f'\ninterrupted ({signal.Signals(signum).name}): the checkpoint in {workdir} is saved; '
+          'add --resume to continue.', file=sys.stderr, flush=True)
+    sys.exit(128 + signum)
 
 
 if __name__ == '__main__':

@@ -2,8 +2,10 @@
 
 Every method trains through one `RunDirectory`, so the rules are written once: a second run in
 the same folder is refused while the first holds the lock, an existing checkpoint needs
-`--resume`, a checkpoint made by another run is refused, and `--learner=name=value` overrides
-are parsed against the method's config dataclass.
+`--resume` and `--resume` needs a checkpoint, a checkpoint made by another run is refused, a
+resumed run's CSV logs lose the rows written after its checkpoint (a fresh run's old logs go), so
+their steps always increase, temporary files of a write killed midway are removed, and
+`--learner=name=value` overrides are parsed against the method's config dataclass.
 """
 
 import dataclasses
@@ -12,6 +14,7 @@ import fcntl
 import os
 
 from agents import checkpointing
+from agents import files
 from agents import loggers
 
 CHECKPOINT = 'checkpoint.pt'
@@ -60,14 +63,20 @@ class RunDirectory:
     self.resume = resume
     self._overrides = dict(overrides or {})
     self._lock_file = None
+    self.start_steps = None  # The restored checkpoint's step count; None on a fresh start.
 
   def __enter__(self):
     os.makedirs(self.path, exist_ok=True)
     self._lock()
-    if os.path.exists(self.checkpoint_path) and not self.resume:
+    files.remove_stale_temporaries(self.path)  # Safe: no other run writes here while we hold it.
+    exists = os.path.exists(self.checkpoint_path)
+    if exists != self.resume:
       self._unlock()
-      raise ValueError(f'{self.checkpoint_path} exists: pass --resume to continue that run, or '
-                       'choose another --workdir.')
+      if exists:
+        raise ValueError(f'{self.checkpoint_path} exists: pass --resume to continue that run, or '
+                         'choose another --workdir.')
+      raise ValueError(f'--resume, but there is no checkpoint at {self.checkpoint_path}: start '
+                       'the run without --resume (from step 0).')
     return self
 
   def __exit__(self, *unused):
@@ -126,6 +135,12 @@ class RunDirectory:
       raise checkpointing.CheckpointError(
           f'{self.checkpoint_path} belongs to a different run: {state.get("run")}, not '
           f'{description}.')
+    counter = state.get('counter')
+    if not (isinstance(counter, dict) and isinstance(counter.get('steps', 0), int)):
+      raise checkpointing.CheckpointError(f'{self.checkpoint_path} has no valid step counter.')
+    self.start_steps = counter.get('steps', 0)
+    updates = state.get('updates', (state.get('learner') or {}).get('num_updates', '?'))
+    print(f'resumed at step {self.start_steps} (update {updates})', flush=True)
     return state
 
   def checkpointer(self, description, state_fn, interval_seconds):
@@ -134,6 +149,12 @@ class RunDirectory:
                                       lambda: dict(state_fn(), run=description), interval_seconds)
 
   def logger(self, label, *others):
-    """A logger writing LABEL.csv here (and TensorBoard when installed), plus `others`."""
-    return loggers.Dispatcher(loggers.CSVLogger(self.file(f'{label}.csv')), *others,
+    """A logger writing LABEL.csv here (and TensorBoard when installed), plus `others`.
+
+    Call it after `restore`: rows past the checkpoint's step (all rows, on a fresh start) are
+    dropped first, since the run writes those steps again.
+    """
+    path = self.file(f'{label}.csv')
+    loggers.trim_csv(path, self.start_steps)
+    return loggers.Dispatcher(loggers.CSVLogger(path), *others,
                               loggers.make_tensorboard_logger(self.file('tb'), label))

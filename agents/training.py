@@ -3,6 +3,12 @@
 A method builds its learner, adder and actor; `run_loop` then runs them in the environments until
 the step budget, checkpointing every `checkpoint_interval` seconds and at the end, logging
 episodes (and the progress bar) to episodes.csv and learner steps to learner.csv.
+
+A checkpoint holds the random states too (torch's, numpy's and each environment's), so a resumed
+run draws new episodes and samples where the interrupted one left off instead of replaying its
+first ones. It does not hold the environments' physics: the episodes in progress at the
+checkpoint start again, so a resumed run matches an uninterrupted one in its counters, not bit
+for bit.
 """
 
 import copy
@@ -11,10 +17,12 @@ import functools
 import json
 import time
 
+import numpy as np
 import torch
 
 from agents import actors
 from agents import agent as agent_lib
+from agents import checkpointing
 from agents import counting
 from agents import environment_loop
 from agents import environments
@@ -64,6 +72,53 @@ def stop_radius(config):
   return None
 
 
+def _numpy_state(state):
+  """A numpy RandomState's state as checkpoint values (tensors and numbers)."""
+  _, keys, position, has_gauss, cached = state
+  return {'keys': torch.from_numpy(np.asarray(keys, np.int64)), 'position': int(position),
+          'has_gauss': int(has_gauss), 'cached_gaussian': float(cached)}
+
+
+def _numpy_tuple(state):
+  return ('MT19937', state['keys'].numpy().astype(np.uint32), state['position'],
+          state['has_gauss'], state['cached_gaussian'])
+
+
+def random_state(environments=()):
+  """torch's, numpy's and the environments' random states, for a checkpoint.
+
+  The environments' states are read from their workers; after a failure that left the
+  environments unreadable they are left out, and a resumed run reseeds them.
+  """
+  state = {'torch': torch.get_rng_state(), 'numpy': _numpy_state(np.random.get_state())}
+  try:
+    state['environments'] = [[None if s is None else _numpy_state(s)
+                              for s in environment.random_states()]
+                             for environment in environments]
+  except Exception:  # pylint: disable=broad-except
+    pass
+  return state
+
+
+def restore_random_state(state, environments=()):
+  """Continues the random streams `random_state` saved."""
+  if not state:
+    return
+  try:
+    torch.set_rng_state(state['torch'])
+    np.random.set_state(_numpy_tuple(state['numpy']))
+  except (KeyError, TypeError, ValueError, RuntimeError) as e:
+    raise checkpointing.CheckpointError(f'The checkpoint\'s random state is invalid ({e}).') from e
+  saved = state.get('environments')
+  shapes = [environment.num_envs for environment in environments]
+  if saved is None or [len(s) for s in saved] != shapes:
+    print('note: the checkpoint has no random states for these environments (another '
+          '--num_envs?); they start again from --seed.', flush=True)
+    return
+  for environment, states in zip(environments, saved):
+    environment.set_random_states([None if s is None else _numpy_tuple(s) for s in states])
+
+
 def run_loop(config, run, environment, learner, make_agent, description, save_policy,
              progress=True, num_threads=1):
   """Trains until `config.num_steps` control steps; returns the policy file's path.
@@ -82,20 +137,30 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
   """
   torch.set_num_threads(num_threads)
   counter = counting.Counter()
-  state = run.restore(description)
-  if state is not None:
+  state = run.restore(description) or {}
+  batched = [environment] if hasattr(environment, 'random_states') else []
+  if state:
     learner.restore(state['learner'])
     counter.restore(state['counter'])
-  checkpointer = run.checkpointer(
-      description, lambda: {'learner': learner.save(), 'counter': counter.save(),
-                            'time': time.time()}, config.checkpoint_interval)
+    restore_random_state(state.get('random'), batched)
+  updates = [int(state.get('updates', (state.get('learner') or {}).get('num_updates', 0)))]
   start_steps = counter.get_counts().get('steps', 0)
   bar = loggers.ProgressBar(config.num_steps, start_steps) if progress else None
+  if bar is not None:
+    bar.restore(state.get('progress'))
   episode_logger = run.logger(EPISODES_LOG, bar)
   learner_logger = run.logger('learner')
-  started = time.time()
+  started = time.time() - float(state.get('wall_seconds', 0.0))  # Continues across resumes.
+  checkpointer = run.checkpointer(
+      description, lambda: {'learner': learner.save(), 'counter': counter.save(),
+                            'updates': updates[0], 'time': time.time(),
+                            'wall_seconds': time.time() - started,
+                            'random': random_state(batched),
+                            'progress': bar.state() if bar is not None else {}},
+      config.checkpoint_interval)
 
   def on_update(metrics):
+    updates[0] += 1
     learner_logger.write(dict(metrics, steps=counter.get_counts().get('steps', 0),
                               wall_seconds=time.time() - started))
     if checkpointer.maybe_save():

@@ -8,9 +8,17 @@ environment's LAST timestep resets that environment and ignores its action.
 With `num_workers=0` the environments live in this process (for tests and debugging); otherwise
 each worker process owns a contiguous slice of them and steps it while the others do too, so two
 workers keep two cores busy.
+
+Failures leave the batch in a known state. Actions are checked (shape, finite, real) before any
+environment sees them. Every worker's reply is read before an error is raised, so no stale reply
+is left in a pipe. A step that fails partway (some environments stepped, others not) marks the
+batch: the next `step` raises until `reset()`. A dead worker raises WorkerError naming it and its
+exit code or signal.
 """
 
 import multiprocessing as mp
+import pickle
+import signal
 import traceback
 
 import dm_env
@@ -52,51 +60,124 @@ class _LocalGroup:
   def step(self, actions):
     return self._with_info([env.step(a) for env, a in zip(self.envs, actions)])
 
-  def call(self, function):
-    return [function(env) for env in self.envs]
+  def call(self, function, arguments=None):
+    if arguments is None:
+      return [function(env) for env in self.envs]
+    return [function(env, argument) for env, argument in zip(self.envs, arguments)]
 
   def close(self):
     for env in self.envs:
       env.close()
 
 
-def _worker(connection, make_environment, indices, info):
-  group = _LocalGroup(make_environment, indices, info)
+class WorkerError(RuntimeError):
+  """An environment worker process died, or cannot be reached."""
+
+
+def random_state(environment):
+  """The state of the environment's numpy RandomState (its task's `random`), or None."""
+  random = getattr(getattr(environment, 'task', None), 'random', None)
+  return random.get_state() if isinstance(random, np.random.RandomState) else None
+
+
+def set_random_state(environment, state):
+  """Sets what `random_state` returned, so the environment continues that stream."""
+  random = getattr(getattr(environment, 'task', None), 'random', None)
+  if state is not None and isinstance(random, np.random.RandomState):
+    random.set_state(state)
+
+
+def _reply(connection, ok, result):
   try:
+    connection.send((ok, result))
+  except (pickle.PicklingError, TypeError, AttributeError):  # An error that does not pickle.
+    error, trace = result
+    connection.send((False, (RuntimeError(f'{type(error).__name__}: {error}'), trace)))
+
+
+def _worker(connection, make_environment, indices, info):
+  # The parent handles Ctrl-C: it saves its checkpoint, then closes the workers.
+  signal.signal(signal.SIGINT, signal.SIG_IGN)
+  group = failure = None
+  try:
+    try:
+      group = _LocalGroup(make_environment, indices, info)
+    except Exception as error:  # pylint: disable=broad-except
+      failure = (error, traceback.format_exc())  # Reported as the reply to the first command.
     while True:
       command, argument = connection.recv()
       if command == 'close':
         break
+      if group is None:
+        _reply(connection, False, failure)
+        continue
       try:
-        connection.send((True, getattr(group, command)(*argument)))
+        result = getattr(group, command)(*argument)
       except Exception as error:  # pylint: disable=broad-except
         # Sent back and raised in the parent, where the caller can see and handle it.
-        connection.send((False, (error, traceback.format_exc())))
-  except (KeyboardInterrupt, EOFError):
-    pass
+        _reply(connection, False, (error, traceback.format_exc()))
+      else:
+        _reply(connection, True, result)
+  except (KeyboardInterrupt, EOFError, OSError):
+    pass  # The parent is gone, or closed the pipe: nothing to report to, so exit quietly.
   finally:
-    group.close()
-    connection.close()
+    try:
+      if group is not None:
+        group.close()
+      connection.close()
+    except Exception:  # pylint: disable=broad-except
+      pass
 
 
 class _RemoteGroup:
   """A slice of environments owned by a worker process."""
 
-  def __init__(self, context, make_environment, indices, info):
+  def __init__(self, context, make_environment, indices, info, number):
+    self._number, self._indices = number, list(indices)
     self._connection, child = context.Pipe()
     self._process = context.Process(target=_worker,
                                     args=(child, make_environment, indices, info), daemon=True)
     self._process.start()
     child.close()
 
+  def _dead(self):
+    """The WorkerError for a worker whose pipe is broken, with its exit code or signal."""
+    self._process.join(timeout=2)
+    code = self._process.exitcode
+    if code is None:
+      status = 'closed its pipe but is still running'
+    elif code < 0:
+      try:
+        status = f'was killed by signal {signal.Signals(-code).name}'
+      except ValueError:
+        status = f'was killed by signal {-code}'
+    else:
+      status = f'exited with code {code}'
+    return WorkerError(
+        f'Environment worker {self._number} (pid {self._process.pid}, environments '
+        f'{self._indices[0]}-{self._indices[-1]}) {status}; its environments are lost.')
+
   def send(self, command, *argument):
-    self._connection.send((command, argument))
+    try:
+      self._connection.send((command, argument))
+    except OSError:  # BrokenPipeError, ConnectionResetError: the worker is gone.
+      raise self._dead() from None
+
+  def discard_reply(self, timeout=10.0):
+    """Reads and drops one reply; False if none came, so the pipe can no longer be trusted."""
+    try:
+      if not self._connection.poll(timeout):
+        return False
+      self._connection.recv()
+      return True
+    except Exception:  # pylint: disable=broad-except
+      return False
 
   def receive(self):
     try:
       ok, result = self._connection.recv()
-    except EOFError:
-      raise RuntimeError('An environment worker process died; see its traceback above.') from None
+    except (EOFError, OSError):
+      raise self._dead() from None
     if not ok:
       error, trace = result
       message = f'{error} (in an environment worker:\n{trace})'
@@ -110,11 +191,13 @@ class _RemoteGroup:
   def close(self):
     try:
       self._connection.send(('close', ()))
-    except (BrokenPipeError, OSError):
+    except OSError:
       pass
     self._process.join(timeout=5)
     if self._process.is_alive():
-      self._process.terminate()
+      self._process.kill()
+      self._process.join(timeout=5)
+    self._connection.close()
 
 
 class BatchedEnvironment:
@@ -145,40 +228,111 @@ class BatchedEnvironment:
     else:
       # spawn, not fork: the parent may hold torch threads and OpenGL contexts.
       context = mp.get_context('spawn')
-      self._groups = [_RemoteGroup(context, make_environment, list(s), info) for s in slices]
+      self._groups = [_RemoteGroup(context, make_environment, list(s), info, number)
+                      for number, s in enumerate(slices)]
       self._splits = [len(s) for s in slices]
     self._offsets = np.cumsum([0] + self._splits)
     self._local = num_workers == 0
+    self._broken = None  # Why the batch needs a reset, after a step that failed partway.
+    self._out_of_step = False  # A reply may be left unread in a pipe: nothing can be trusted.
     self.info = {}
 
   def _run(self, command, *arguments):
-    """Runs `command` on every group (remote ones concurrently); returns their results."""
+    """Runs `command` on every group (remote ones concurrently); returns their results.
+
+    Every reply is read before the first error is raised, so none is left for a later call.
+    """
     if self._local:
       return [getattr(self._groups[0], command)(*(a[0] for a in arguments))]
+    if self._out_of_step:
+      raise WorkerError('The environment workers\' replies are out of step after an interrupted '
+                        'read; close this batch and build a new one.')
+    errors, waiting = [], []
     for i, group in enumerate(self._groups):
-      group.send(command, *(a[i] for a in arguments))
-    return [group.receive() for group in self._groups]
+      try:
+        group.send(command, *(a[i] for a in arguments))
+        waiting.append(group)
+      except WorkerError as error:
+        errors.append(error)
+    results = []
+    try:
+      while waiting:
+        try:
+          results.append(waiting[0].receive())
+        except Exception as error:  # pylint: disable=broad-except
+          errors.append(error)
+        waiting.pop(0)
+    except BaseException:
+      # Interrupted (Ctrl-C, SIGTERM) while waiting. The workers reply all the same: read those
+      # replies now, or the next command would get them instead of its own.
+      self._out_of_step = not all([group.discard_reply() for group in waiting])
+      raise
+    if errors:
+      raise errors[0]
+    return results
+
+  def _split(self, values):
+    return [values[a:b] for a, b in zip(self._offsets[:-1], self._offsets[1:])]
 
   def _gather(self, results):
     timesteps, infos = zip(*results)
     self.info = {k: np.concatenate([i[k] for i in infos]) for k in infos[0]}
     return _concat(timesteps)
 
+  def _mark_broken(self, error):
+    self._broken = f'{type(error).__name__}: {(str(error).splitlines() or [""])[0][:200]}'
+
   def reset(self):
-    return self._gather(self._run('reset'))
+    try:
+      timestep = self._gather(self._run('reset'))
+    except BaseException as error:
+      self._mark_broken(error)
+      raise
+    self._broken = None
+    return timestep
+
+  def _check(self, actions):
+    """`actions` as float64, or ValueError: before any environment steps, none steps."""
+    actions = np.asarray(actions)
+    if actions.dtype.kind not in 'biuf':  # Complex, strings, objects: never cut to a float.
+      raise ValueError(f'Actions must be real numbers, got dtype {actions.dtype}.')
+    expected = (self.num_envs,) + self._action_spec.shape
+    if actions.shape != expected:
+      raise ValueError(f'Expected actions of shape {expected}, got {actions.shape}.')
+    actions = actions.astype(np.float64)
+    finite = np.isfinite(actions.reshape(self.num_envs, -1)).all(-1)
+    if not finite.all():
+      raise ValueError(f'Actions of environments {np.flatnonzero(~finite).tolist()} contain NaN '
+                       'or inf; no environment was stepped.')
+    return actions
 
   def step(self, actions):
-    actions = np.asarray(actions, dtype=np.float64)
-    if actions.shape != (self.num_envs,) + self._action_spec.shape:
-      raise ValueError(f'Expected actions of shape {(self.num_envs,) + self._action_spec.shape}, '
-                       f'got {actions.shape}.')
-    chunks = [actions[a:b] for a, b in zip(self._offsets[:-1], self._offsets[1:])]
-    return self._gather(self._run('step', chunks))
+    if self._broken is not None:
+      raise RuntimeError(f'A step failed partway ({self._broken}), so some environments moved '
+                         'and others did not: call reset() first.')
+    chunks = self._split(self._check(actions))
+    try:
+      return self._gather(self._run('step', chunks))
+    except BaseException as error:
+      self._mark_broken(error)
+      raise
 
-  def call(self, function):
-    """Returns `[function(env) for env in envs]`; `function` must be picklable."""
-    results = self._run('call', [function] * len(self._groups))
+  def call(self, function, arguments=None):
+    """`[function(env) for env in envs]`, or `function(env, argument)` with one argument per
+    environment; `function` (and the arguments) must be picklable."""
+    if arguments is not None and len(arguments) != self.num_envs:
+      raise ValueError(f'Expected {self.num_envs} arguments, got {len(arguments)}.')
+    parts = [None] * len(self._groups) if arguments is None else self._split(list(arguments))
+    results = self._run('call', [function] * len(self._groups), parts)
     return [r for part in results for r in part]
+
+  def random_states(self):
+    """Every environment's `random_state`, to be checkpointed."""
+    return self.call(random_state)
+
+  def set_random_states(self, states):
+    """Continues each environment's random stream from `random_states()`."""
+    self.call(set_random_state, states)
 
   def observation_spec(self):
     return self._observation_spec

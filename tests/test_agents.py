@@ -12,6 +12,7 @@ import torch
 import locogen_suite
 from agents import actors
 from agents import adders
+from agents import agent as agent_lib
 from agents import checkpointing
 from agents import core
 from agents import counting
@@ -21,6 +22,7 @@ from agents import networks
 from agents.learners import on_policy
 from agents import policies
 from agents.learners import ppo
+from agents.learners import reinforce
 from agents import vector_env
 import agents
 from tests import fake_envs
@@ -109,6 +111,23 @@ def test_generalized_advantages_by_hand():
   np.testing.assert_allclose(advantages[:, 0], [1.0, 1.0, 1.0])
 
 
+def test_generalized_advantages_cut_the_trace_at_a_mid_batch_boundary():
+  # An episode ends at t=1, inside the batch, by its time limit (discount 1); t=2 is the step that
+  # only resets (reward 0). gamma = lambda = 0.5, so gamma * lambda = 0.25.
+  t = lambda *v: torch.tensor(v, dtype=torch.float32)[:, None]
+  rewards, values, next_values = t(1, 1, 0, 1), t(1, 2, 4, 0), t(2, 4, 0, 3)
+  next_last = t(0, 1, 0, 0)
+  # delta = r + gamma * discount * V(next) - V = [1, 1, -4, 2.5].
+  advantages = on_policy.generalized_advantages(
+      rewards, values, next_values, t(1, 1, 1, 1), next_last, gamma=0.5, lam=0.5)
+  # A3 = 2.5; A2 = -4 + 0.25 * 2.5; A1 = 1, the trace cut (uncut: 0.15625); A0 = 1 + 0.25 * A1.
+  np.testing.assert_allclose(advantages[:, 0], [1.25, 1.0, -3.375, 2.5])
+  # The same boundary as a fall (discount 0): nothing is bootstrapped from V(next) = 4.
+  advantages = on_policy.generalized_advantages(
+      rewards, values, next_values, t(1, 0, 1, 1), next_last, gamma=0.5, lam=0.5)
+  np.testing.assert_allclose(advantages[:, 0], [0.75, -1.0, -3.375, 2.5])
+
+
 def test_batched_environment_workers_match_in_process():
   results = []
   for workers in (0, 2):
@@ -168,6 +187,21 @@ def test_ppo_learns_reach_far_beyond_random():
   # A random policy scores about 9.5 of 20; moving to the target and staying scores about 19.
   assert random_return < 11
   assert learned_return > 17, (random_return, learned_return)
+
+
+def test_reinforce_learns_reach_far_beyond_random():
+  torch.manual_seed(0)
+  config = reinforce.ReinforceConfig(learning_rate=1e-2, batch_size=400)
+  adder = adders.RolloutAdder(config.batch_size // 8)
+  learner = reinforce.ReinforceLearner(_reach_network(), adder, config)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  environment_loop.EnvironmentLoop(env, agent_lib.Agent(actor, learner, adder)).run(
+      num_steps=10_000)
+  assert learner.num_updates == 26
+  # Random scores about 9.5 of 20; three seeds reached 17.6 to 18.5.
+  assert _mean_return(policies.PolicyFunction(learner.policy, {})) > 15
 
 
 def _learner():

@@ -61,6 +61,12 @@ def test_run_smoke_trains_saves_and_evaluates(tmp_path):
   assert bad.returncode != 0 and 'No checkpoint' in bad.stderr and 'Traceback' not in bad.stderr
 
 
+def _learner_steps(path):
+  header, *rows = open(path).read().splitlines()
+  column = header.split(',').index('steps')
+  return [int(row.split(',')[column]) for row in rows]
+
+
 def test_resume_after_kill_9_loses_at_most_one_interval(tmp_path):
   workdir = str(tmp_path / 'run')
   checkpoint = os.path.join(workdir, 'checkpoint.pt')
@@ -81,6 +87,7 @@ def test_resume_after_kill_9_loses_at_most_one_interval(tmp_path):
       pytest.fail('no checkpoint appeared')
     time.sleep(1.5)
     process.send_signal(signal.SIGKILL)
+    killed_at = time.time()
     process.wait()
   finally:
     if process.poll() is None:
@@ -89,6 +96,10 @@ def test_resume_after_kill_9_loses_at_most_one_interval(tmp_path):
   saved_steps = state['counter']['steps']
   saved_updates = state['learner']['num_updates']
   assert saved_updates >= 2
+  # At most one interval (1 s) was lost, plus the learner update it waits for.
+  assert killed_at - state['time'] < 1 + 3, killed_at - state['time']
+  learner_csv = os.path.join(workdir, 'learner.csv')
+  assert max(_learner_steps(learner_csv)) > saved_steps  # Rows the resume must drop.
 
   target = saved_steps + 600
   result = _python(_RUN, '--task=walk_pos_x', f'--num_steps={target}', '--resume',
@@ -97,6 +108,13 @@ def test_resume_after_kill_9_loses_at_most_one_interval(tmp_path):
   resumed = checkpointing.load(checkpoint)
   assert resumed['counter']['steps'] >= target
   assert resumed['learner']['num_updates'] > saved_updates  # It continued, not restarted.
+  assert f'resumed at step {saved_steps} (update {saved_updates})' in result.stdout
+  # The counter continued: learner steps only increase, and the resumed run's first update is
+  # one rollout (2 x 64 steps) past the checkpoint, not one from 0.
+  steps = _learner_steps(learner_csv)
+  assert steps == sorted(steps) and len(set(steps)) == len(steps)
+  assert min(s for s in steps if s > saved_steps) <= saved_steps + 2 * 64
+  assert resumed['updates'] - saved_updates <= 600 // 128 + 2  # ~600 steps, not `target`.
   # The step count continued from the checkpoint: far fewer than `target` new steps were run.
   episodes = open(os.path.join(workdir, 'episodes.csv')).read().splitlines()
   assert episodes[0].startswith('episode_return')  # One header, appended to across restarts.

@@ -1,5 +1,6 @@
 """The generalising methods' mechanics: selector, block-alternate, policy files and compare."""
 
+import csv
 import math
 import os
 
@@ -15,6 +16,7 @@ from agents import actors
 from agents import adders
 from agents import checkpointing
 from agents import environment_loop
+from agents import experiment
 from agents import networks
 from agents import observations
 from agents import policies
@@ -23,6 +25,7 @@ from agents import run_directory
 from agents import vector_env
 from agents.comparison import protocols
 from agents.learners import ppo
+from agents.learners import regression
 from agents.methods import block_alternate
 from agents.methods import selector
 from agents.methods import selector_environment
@@ -297,8 +300,8 @@ def test_regression_fits_the_targets():
   targets = torch.tanh(inputs[:, :2] * 0.3 - inputs[:, 2:] * 0.2)
   with torch.no_grad():
     before = float((policy(inputs) - targets).pow(2).sum(-1).mean())
-  loss = block_alternate.regress(policy, inputs.numpy(), targets.numpy(), epochs=40,
-                                 batch_size=128, learning_rate=3e-3)
+  loss = regression.regress(policy, inputs.numpy(), targets.numpy(), epochs=40, batch_size=128,
+                            learning_rate=3e-3)
   assert loss < 0.01 < before, (loss, before)
 
 
@@ -375,3 +378,32 @@ def test_world_command_is_the_goal_vector_in_the_world_frame():
   batch = observations.with_world_command({k: np.stack([v, v]) for k, v in
                                          timestep.observation.items()})
   assert batch['world_command'].shape == (2, 2)
+
+
+@pytest.mark.parametrize('agent, kind, steps_per_update', [
+    ('selector', 'selector', 64 * 2 * 3),  # 64 choices x 2 environments x act_every 3.
+    ('flat', 'gaussian', 64 * 2),
+])
+def test_short_training_run_writes_a_goto_controller(agent, kind, steps_per_update, tmp_path):
+  workdir = tmp_path / agent
+  config = experiment.TrainConfig(task='goto', agent=agent, num_envs=2, num_workers=0,
+                                  num_steps=2000, hidden=(16, 16), workdir=str(workdir))
+  path = experiment.train(config, progress=False)
+  state = checkpointing.load(str(workdir / 'checkpoint.pt'))
+  assert state['counter']['steps'] >= 2000
+  assert state['updates'] == state['learner']['num_updates'] >= 2000 // steps_per_update - 1
+  rows = list(csv.DictReader(open(workdir / 'learner.csv')))
+  assert len(rows) == state['updates'] and all(math.isfinite(float(r['policy_loss']))
+                                                for r in rows)
+  saved = checkpointing.load(path)
+  assert saved['kind'] == kind
+  if agent == 'selector':  # Its primitives were copied beside it, where references must be.
+    assert sorted(r['path'] for r in saved['primitives']) == sorted(
+        f'{task}.pt' for task in primitives.PRIMITIVE_TASKS)
+  policy = policies.load_policy(path)
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  timestep = env.reset()
+  for _ in range(6):
+    action = policy(timestep)
+    assert action.shape == (8,) and np.all(np.abs(action) <= 1)
+    timestep = env.step(action)

@@ -13,7 +13,9 @@ it runs through `policies.StopAtGoal` (recorded in its file): it is given the un
 goal and stands still within the goal radius, because no primitive ever showed it how to stop.
 
 A checkpoint is written after every phase (one primitive's RL, or a regression), with the data
-of the cycle in progress, so `--resume` after a kill loses at most one phase.
+of the cycle in progress and every random state, so `--resume` after a kill loses at most one
+phase. Every phase starts its environments afresh, so a resumed run is the uninterrupted one bit
+for bit.
 """
 
 import dataclasses
@@ -39,6 +41,7 @@ from agents import primitives
 from agents import training
 from agents import vector_env
 from agents.learners import ppo
+from agents.learners import regression
 
 NAME = 'block_alternate'
 HELP = 'Approach 3 of the study: primitives and a general policy, trained in turn'
@@ -107,26 +110,6 @@ def penalized_adder(adder, primitive, general, weight, target, capacity):
   return adders.RecordingAdder(shaped, pair, capacity), shaped
 
 
-def regress(policy, inputs, targets, epochs, batch_size, learning_rate, seed=0):
-  """Fits `policy`'s mean to `targets` by minibatch MSE; returns the last epoch's mean loss."""
-  inputs, targets = torch.as_tensor(inputs), torch.as_tensor(targets)
-  policy.normalizer.update(inputs)
-  optimizer = torch.optim.Adam(policy.mean.parameters(), lr=learning_rate)
-  generator = torch.Generator().manual_seed(seed)
-  policy.train()
-  loss_sum = 0.0
-  for _ in range(epochs):
-    loss_sum, batches = 0.0, 0
-    for index in torch.randperm(len(inputs), generator=generator).split(batch_size):
-      loss = (policy(inputs[index]) - targets[index]).pow(2).sum(-1).mean()
-      optimizer.zero_grad()
-      loss.backward()
-      optimizer.step()
-      loss_sum, batches = loss_sum + loss.item(), batches + 1
-  policy.eval()
-  return loss_sum / max(batches, 1)
-
-
 def train(config, run, progress=True):
   """Runs block-alternate training; returns the general policy's path."""
   settings = run.settings(BlockAlternateConfig())
@@ -178,6 +161,7 @@ def _train(config, settings, run, pretrained, envs, progress):
     counter.restore(state['counter'])
     done = int(state['phases_done'])
     data = {task: (pair[0].numpy(), pair[1].numpy()) for task, pair in state['data'].items()}
+    training.restore_random_state(state.get('random'), [envs[task] for task in tasks])
 
   metadata = dict(training.policy_metadata(config, run), primitives=tasks,
                   training_log=run.file(LOG + '.csv'))
@@ -188,6 +172,8 @@ def _train(config, settings, run, pretrained, envs, progress):
         'run': description, 'general': general.state_dict(), 'phases_done': phases_done,
         'learners': {task: learner.save() for task, learner in learners.items()},
         'counter': counter.save(), 'time': time.time(),
+        'updates': sum(learner.num_updates for learner in learners.values()),
+        'random': training.random_state([envs[task] for task in tasks]),
         'data': {t: (torch.from_numpy(x), torch.from_numpy(y)) for t, (x, y) in data.items()}},
                        run.checkpoint_path)
     # pi learned walk-along-command from the walk primitives; on goto it must be told to stop.
@@ -224,7 +210,7 @@ def _train(config, settings, run, pretrained, envs, progress):
       if task == tasks[-1]:  # The cycle's last primitive: fit pi to all of them.
         inputs = np.concatenate([data[t][0] for t in tasks])
         targets = np.concatenate([data[t][1] for t in tasks])
-        row['regression_loss'] = regress(
+        row['regression_loss'] = regression.regress(
             general, inputs, targets, settings.regression_epochs,
             settings.regression_batch_size, settings.regression_learning_rate,
             seed=config.seed + cycle)

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from agents import checkpointing
 from agents import networks
 from agents import observations
 from agents import policies
@@ -131,13 +132,32 @@ def save(path, policy, primitive_paths, act_every, metadata=None):
 
 
 def load(path, state):
-  network_config = dict(state.get('network_config', {}))
-  num_choices = int(network_config.pop('num_choices', 0))
+  network_config = dict(policies.field(path, state, 'network_config', policies.is_dict,
+                                       'a dict of the network\'s settings'))
+  num_choices = policies.field(path, network_config, 'num_choices',
+                               lambda v: policies.is_count(v) and v >= 2,
+                               'an int >= 2: do nothing and the primitives',
+                               where='network_config.')
+  del network_config['num_choices']
+  act_every = policies.field(path, state, 'act_every', policies.is_count,
+                             'an int >= 1 (control steps per choice)')
+  metadata = policies.field(path, state, 'metadata', policies.is_dict, 'a dict', default={})
+  referenced = policies.field(path, state, 'primitives', lambda v: isinstance(v, list) and v,
+                              'a non-empty list of references')
   policy = policies.build(path, dict(state, network_config=network_config), HybridPolicy,
                           num_choices=num_choices)
-  stacked = primitives.StackedPrimitives.from_policies(
-      policies.load_references(path, state.get('primitives', [])))
-  return SelectorFunction(policy, stacked, int(state['act_every']), state.get('metadata', {}))
+  try:
+    stacked = primitives.StackedPrimitives.from_policies(
+        policies.load_references(path, referenced))
+  except ValueError as e:
+    if isinstance(e, checkpointing.CheckpointError):
+      raise
+    raise checkpointing.CheckpointError(f'{path!r} has invalid primitives: {e}') from None
+  if len(stacked) + 1 != num_choices:
+    raise checkpointing.CheckpointError(
+        f'{path!r}: network_config.num_choices is {num_choices}, but it references '
+        f'{len(stacked)} primitives (num_choices must be that plus one).')
+  return SelectorFunction(policy, stacked, act_every, metadata)
 
 
 POLICY_KINDS = {KIND: load}

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from agents import checkpointing
 from agents import environments
 from agents import observations
 from agents import policies
@@ -67,8 +68,18 @@ def save(path, primitive_paths, goal_radius, metadata=None):
 
 
 def load(path, state):
-  return Steer(policies.load_references(path, state.get('primitives', [])),
-               goal_radius=state['goal_radius'], metadata=state.get('metadata', {}))
+  radius = policies.field(path, state, 'goal_radius', lambda v: policies.is_number(v) and v >= 0,
+                          'a finite radius >= 0 (m)')
+  metadata = policies.field(path, state, 'metadata', policies.is_dict, 'a dict', default={})
+  referenced = policies.field(path, state, 'primitives', lambda v: isinstance(v, list) and v,
+                              'a non-empty list of references')
+  try:
+    return Steer(policies.load_references(path, referenced), goal_radius=radius,
+                 metadata=metadata)
+  except ValueError as e:  # Primitives of tasks Steer has no heading for.
+    if isinstance(e, checkpointing.CheckpointError):
+      raise
+    raise checkpointing.CheckpointError(f'{path!r} has invalid primitives: {e}') from None
 
 
 POLICY_KINDS = {KIND: load}
