@@ -277,10 +277,37 @@ class StopAtGoal:
     return self.policy.actions(dict(observation, command=command / length))
 
 
+PREVIOUS_ACTION = 'previous_action'
+
+
+class PreviousAction:
+  """Feeds a policy its own previous action (zeros when an episode starts) as the input
+  'previous_action'.
+
+  A network distilled from a planner needs it: the planner's action depends on the plan it is in
+  the middle of (the phase of its gait), which the observation alone does not show.
+  """
+
+  label = 'previous action fed back'
+
+  def __init__(self, policy, action_size):
+    self.policy = policy
+    self.metadata = policy.metadata
+    self._previous = np.zeros(action_size)
+
+  def __call__(self, time_step):
+    if time_step.first():
+      self._previous = np.zeros_like(self._previous)
+    observation = dict(time_step.observation, **{PREVIOUS_ACTION: self._previous})
+    action = self.policy(time_step._replace(observation=observation))
+    self._previous = np.array(action, np.float64)
+    return action
+
+
 def wrappers(policy):
   """The labels of the wrappers around a loaded policy, outermost first (for reports)."""
   labels = []
-  while isinstance(policy, StopAtGoal):
+  while isinstance(policy, (StopAtGoal, PreviousAction)):
     labels.append(policy.label)
     policy = policy.policy
   return labels
@@ -292,11 +319,14 @@ def load_network_policy(path, state, module_class):
   policy = PolicyFunction(build(path, state, module_class), metadata)
   command = field(path, metadata, 'command', lambda v: v == 'direction',
                   "'direction' or absent", default=None, where='metadata.')
+  wrapped = policy
   if command == 'direction':
     radius = field(path, metadata, 'stop_radius', lambda v: is_number(v) and v >= 0,
                    'a finite radius >= 0 (m)', where='metadata.')
-    return StopAtGoal(policy, radius)
-  return policy
+    wrapped = StopAtGoal(policy, radius)
+  if PREVIOUS_ACTION in policy.obs_keys:
+    wrapped = PreviousAction(wrapped, policy.action_size)
+  return wrapped
 
 
 def _load_gaussian(path, state):

@@ -7,6 +7,11 @@
   after each:   regress the network onto all the labels so far (DAgger's aggregate dataset),
                 with the run's noise injection (--noise_obs, --noise_hidden) during the fit.
 
+The network also sees the action taken at the previous step (`policies.PreviousAction` feeds it
+back when the policy runs). Without it the network cannot tell where the planner is in its plan:
+measured, a network of the observation alone learned the average of the planner's gaits and
+stood still (0.01 m/s, no goal reached after 10k labels).
+
 Labelling runs the planner on both cores (its rollouts are multi-threaded), one environment at
 a time. The dataset is checkpointed with the network every --checkpoint_interval seconds and at
 the end of each iteration, so a kill loses at most that much labelling, and --resume goes on.
@@ -82,7 +87,7 @@ def train(config, run, progress=True):
   env = locogen_suite.load(config.domain, config.task,
                            task_kwargs=dict(config.task_kwargs, random=config.seed))
   facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
-  spec = env.observation_spec()
+  spec = dict(env.observation_spec(), **{policies.PREVIOUS_ACTION: env.action_spec()})
   keys = environments.observation_keys(facts, spec)
   network = training.network_config(config, spec, env.action_spec().shape[0], keys)
   student = networks.GaussianPolicy(network).eval()
@@ -119,18 +124,20 @@ def train(config, run, progress=True):
   bar = loggers.ProgressBar(total, labels) if progress else None
   log = run.logger(LOG)
   acting = policies.PolicyFunction(student, {})
+  zero = np.zeros(network.action_dim)
   try:
     while iteration < settings.iterations:
       beta = settings.beta ** iteration
-      timestep = env.reset()
+      timestep, previous = env.reset(), zero
       while labels < (iteration + 1) * settings.labels_per_iteration:
         if timestep.last():
-          timestep = env.reset()
+          timestep, previous = env.reset(), zero
         label = expert(timestep)
-        inputs.append(observations.flatten(timestep.observation, keys)[None])
+        observation = dict(timestep.observation, **{policies.PREVIOUS_ACTION: previous})
+        inputs.append(observations.flatten(observation, keys)[None])
         targets.append(label.astype(np.float32)[None])
-        action = label if random.uniform() < beta else acting(timestep)
-        timestep = env.step(action)
+        previous = label if random.uniform() < beta else acting.actions(observation)
+        timestep = env.step(previous)
         labels += 1
         if bar is not None and labels % 100 == 0:
           bar.write({'steps': labels})
@@ -141,8 +148,8 @@ def train(config, run, progress=True):
                                 settings.regression_batch_size,
                                 settings.regression_learning_rate, seed=config.seed + iteration)
       iteration += 1
-      success, falls = _run_student(acting if radius is None else
-                                    policies.StopAtGoal(acting, radius),
+      alone = acting if radius is None else policies.StopAtGoal(acting, radius)
+      success, falls = _run_student(policies.PreviousAction(alone, network.action_dim),
                                     config.domain, 'goto', settings.eval_episodes,
                                     seed=config.seed + 1000)
       row = {'iteration': iteration, 'beta': beta, 'labels': labels,
