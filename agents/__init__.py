@@ -1,17 +1,23 @@
 """locogen's agents: an Acme-style actor/learner stack in PyTorch.
 
 `load_policy(path)` returns `policy(time_step) -> action`, the signature
-`dm_control.viewer.launch(env, policy=...)` takes; `mpc_policy(env, **options)` returns one that
+`dm_control.viewer.launch(env, policy=...)` takes, from a policy file or the name of a pretrained
+controller (such as 'walk_flat'); `mpc_policy(env, **options)` returns one that
 plans with a sampling-based planner at every call instead.
 """
 
 
 def load_policy(path):
-  """Loads a saved policy as a deterministic `policy(time_step) -> action` callable."""
+  """Loads a saved policy as a deterministic `policy(time_step) -> action` callable.
+
+  `path` is a policy file, or the name of one in agents/pretrained ('walk_flat', 'walk_pos_x',
+  ...), which resolves from any folder; a file at the path wins. Anything else raises
+  `checkpointing.CheckpointError`, listing the pretrained names.
+  """
   # Imported here so that environment worker processes, which import `agents` to unpickle their
   # factories, do not pay for importing torch.
   from agents import policies  # pylint: disable=g-import-not-at-top
-  return policies.load_policy(path)
+  return policies.load_policy(policies.resolve(path))
 
 
 def mpc_policy(env, **options):

@@ -48,11 +48,10 @@ def record_video(policy_path, path, seed=0, domain='locogen_ant'):
   [(kwargs, jump, _)] = protocols.episodes_of('moving', 1, seed, env.control_timestep())
   env.close()
   env = locogen_suite.load(domain, 'goto', task_kwargs=dict(kwargs, random=seed))
-  recorder = video.Recorder(camera='top', height=240, width=240)
-  evaluate.run_episode(policy, env, recorder=recorder, before_step=jump)
+  # 10 frames/s (every other control step) is plenty and halves the file.
+  with video.Recorder(path, fps=10, camera='top', height=240, width=240, every=2) as recorder:
+    evaluate.run_episode(policy, env, recorder=recorder, before_step=jump)
   env.close()
-  recorder.frames = recorder.frames[::2]  # 10 frames/s is plenty and halves the file.
-  recorder.save(path, fps=10)
 
 
 def _display_name(method, policy):

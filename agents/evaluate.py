@@ -1,11 +1,21 @@
 r"""Evaluates a deterministic policy on a locogen task, and optionally records a video.
 
-  python agents/evaluate.py --policy=agents/pretrained/walk_pos_x.pt --task=walk_pos_x \
-      [--task_kwargs='{"heading": 0.5}'] [--episodes=20] [--seed=0] [--json=OUT] [--video=OUT.mp4]
+  python agents/evaluate.py --policy=walk_flat --task=goto [--episodes=20] [--seed=0] \
+      [--task_kwargs='{"goal": [3, 2]}'] [--json=OUT] [--video=OUT.mp4] [--camera=tracking+top] \
+      [--size=640x480]
+  python agents/evaluate.py --policy=runs/walk_neg_y_ppo_s0/policy.pt
   python agents/evaluate.py --policy=mpc --task=goto [--mpc=horizon=0.5,num_samples=128]
 
-`--policy=mpc` is the sampling-based planner (agents/methods/planner.py), built for the evaluation
-env; `--mpc` takes its options (or `preset=NAME`), and its real-time factor joins the metrics.
+`--policy` is a policy file, or the name of a pretrained controller (walk_flat, walk_pos_x, ...:
+the files in agents/pretrained), which works from any folder; `python -m agents.evaluate` runs
+this from any folder too. `--policy=mpc` is the sampling-based planner
+(agents/methods/planner.py), built for the evaluation env; `--mpc` takes its options (or
+`preset=NAME`), and its real-time factor joins the metrics.
+
+It prints the metrics as the table that `run.py` ends with; `--json=OUT` writes them as JSON
+too (`--json=-`: as JSON on stdout, instead of the table). `--video` records every episode, by
+default from the tracking camera at 640x480, with the top camera's view of the goal inset on
+goto; `--camera` takes a camera (tracking, overhead, top, or an id) or MAIN+INSET.
 
 Metrics, averaged over episodes: return; speed along the commanded direction (m/s; for goto,
 towards the goal); sideways drift (mean |speed across the command|, m/s); fall rate (episodes
@@ -14,8 +24,10 @@ mean final distance, reach rate and mean time to first reach the goal (over the 
 reached it), and path efficiency (distance to cover / path walked until first reaching it).
 """
 
+import contextlib
 import json
 import os
+import re
 import sys
 
 if __package__ in (None, ''):  # Run as a script: make the repository's packages importable.
@@ -121,29 +133,56 @@ def summarize(results):
   return metrics
 
 
+# Mesa's software renderer (EGL on a CPU) spends half of a frame on the shadow map: without it a
+# 640x480 frame renders about twice as fast, and the floor's reflection still shows the gait.
+_VIDEO_RENDER_FLAGS = {'shadow': False}
+
+
 def evaluate(policy, task, task_kwargs=None, episodes=20, seed=0, domain='locogen_ant',
-             video=None, make_policy=None):
+             video=None, make_policy=None, camera=None, size=(640, 480)):
   """Returns (metrics, per-episode results) of `policy` over `episodes` seeded episodes.
 
   `make_policy(env) -> policy`, when given, replaces `policy` with one built for the evaluation
   env, as a planner must be; it is closed afterwards, and its `stats()`, if any, join the metrics.
+  `video`, a path, records every episode from `camera` (by default 'tracking', and on goto
+  'tracking+top': see video.Recorder) at `size` (width, height) pixels.
   """
   env = locogen_suite.load(domain, task, task_kwargs=dict(task_kwargs or {}, random=seed))
-  made = make_policy(env) if make_policy is not None else None
-  policy = made if made is not None else policy
-  recorder = video_lib.Recorder(camera='top' if task == 'goto' else 0) if video else None
+  made = None
   try:
-    results = [run_episode(policy, env, recorder) for _ in range(episodes)]
+    made = make_policy(env) if make_policy is not None else None
+    policy = made if made is not None else policy
+    recorder = None
+    if video:
+      width, height = size
+      recorder = video_lib.Recorder(
+          video, fps=1 / env.control_timestep(), height=height, width=width,
+          camera=camera or ('tracking+top' if task == 'goto' else 'tracking'),
+          render_flags=_VIDEO_RENDER_FLAGS)
+    with recorder or contextlib.nullcontext():
+      results = [run_episode(policy, env, recorder) for _ in range(episodes)]
   finally:
     env.close()
     if hasattr(made, 'close'):
       made.close()
-  if recorder is not None:
-    recorder.save(video, fps=1 / env.control_timestep())
   metrics = summarize(results)
   if hasattr(made, 'stats'):
     metrics['policy_stats'] = made.stats()
   return metrics, results
+
+
+def _text(value):
+  """A metric as the table shows it: floats to 3 decimals, None as '-'."""
+  if isinstance(value, float):
+    return f'{value:.3f}'
+  if isinstance(value, dict):
+    return ', '.join(f'{key}={_text(item)}' for key, item in value.items()) or '-'
+  return '-' if value is None else str(value)
+
+
+def metrics_table(metrics, title):
+  """The metrics as run.py and this module print them: `title`, then one line per metric."""
+  return '\n'.join([title] + [f'  {key:>20}: {_text(value)}' for key, value in metrics.items()])
 
 
 FLAGS = flags.FLAGS
@@ -158,6 +197,12 @@ def _mpc_factory(options_text):
   return lambda env: agents.mpc_policy(env, verbose=True, report_every=30.0, **options)
 
 
+def _size(text):
+  """(width, height) from 'WIDTHxHEIGHT', or None."""
+  match = re.fullmatch(r'(\d+)x(\d+)', text or '')
+  return (int(match[1]), int(match[2])) if match and int(match[1]) and int(match[2]) else None
+
+
 def main(argv):
   del argv
   make_policy = None
@@ -165,7 +210,7 @@ def main(argv):
     if FLAGS.policy == 'mpc':
       policy, make_policy = None, _mpc_factory(FLAGS.mpc)
     else:
-      policy = policies.load_policy(FLAGS.policy)
+      policy = policies.load_policy(policies.resolve(FLAGS.policy))
   except (checkpointing.CheckpointError, ValueError) as e:
     sys.exit(f'error: {e}')
   if policy is None and not FLAGS.task:
@@ -178,20 +223,27 @@ def main(argv):
     if not isinstance(task_kwargs, dict):
       raise ValueError('--task_kwargs must be a JSON object, such as {"heading": 0.5}.')
     metrics, _ = evaluate(policy, task, task_kwargs, FLAGS.episodes, FLAGS.seed, video=FLAGS.video,
-                          make_policy=make_policy)
+                          make_policy=make_policy, camera=FLAGS.camera, size=_size(FLAGS.size))
   except (ValueError, TypeError) as e:
     sys.exit(f'error: {e}')
+  if FLAGS.json != '-':
+    print(metrics_table(metrics, f'evaluation of {FLAGS.policy} on {task} (deterministic, '
+                                 f'{FLAGS.episodes} episodes, seed {FLAGS.seed}):'))
+    if FLAGS.video:
+      print(f'video: {FLAGS.video}')
   metrics.update(task=task, task_kwargs=task_kwargs, seed=FLAGS.seed, policy=FLAGS.policy)
   if make_policy is not None:
     metrics['mpc'] = FLAGS.mpc or ''
-  print(json.dumps(metrics, indent=2))
-  if FLAGS.json:
+  if FLAGS.json == '-':
+    print(json.dumps(metrics, indent=2))
+  elif FLAGS.json:
     files.write_text(FLAGS.json, json.dumps(metrics, indent=2) + '\n')
 
 
 if __name__ == '__main__':
-  flags.DEFINE_string('policy', None, 'Path of a policy file (policy.pt), or mpc for the '
-                      'sampling-based planner.', required=True)
+  flags.DEFINE_string('policy', None, 'A policy file (policy.pt), the name of a pretrained '
+                      'controller in agents/pretrained (walk_flat, walk_pos_x, goto_steer, ...), '
+                      'or mpc for the sampling-based planner.', required=True)
   flags.DEFINE_string('mpc', None, 'With --policy=mpc: planner options as NAME=VALUE,... such as '
                       'horizon=0.5,num_samples=128 or preset=responsive (see '
                       'agents/methods/planner.py).')
@@ -199,6 +251,12 @@ if __name__ == '__main__':
   flags.DEFINE_string('task_kwargs', None, 'JSON object of task arguments.')
   flags.DEFINE_integer('episodes', 20, 'Episodes to run.', lower_bound=1)
   flags.DEFINE_integer('seed', 0, 'Seed of the evaluation episodes.')
-  flags.DEFINE_string('json', None, 'Write the metrics to this JSON file.')
+  flags.DEFINE_string('json', None, 'Also write the metrics to this JSON file (-: print them as '
+                      'JSON instead of the table).')
   flags.DEFINE_string('video', None, 'Write a video (.mp4 or .gif) of all episodes here.')
+  flags.DEFINE_string('camera', None, 'Camera of the video: tracking, overhead, top or an id, or '
+                      'MAIN+INSET; default tracking, and tracking+top on goto.')
+  flags.DEFINE_string('size', '640x480', 'Video frame size, WIDTHxHEIGHT.')
+  flags.register_validator('size', lambda text: _size(text) is not None,
+                           '--size must be WIDTHxHEIGHT in pixels, such as 640x480.')
   app.run(main)

@@ -2,7 +2,7 @@ r"""Trains a locogen policy.
 
   python agents/run.py --task=walk_neg_y [--agent=ppo|reinforce] [--num_steps=N] [--num_envs=K]
       [--seed=S] [--workdir=DIR] [--resume] [--noise_obs=SIGMA] [--noise_hidden=SIGMA]
-      [--network=256,256]
+      [--network=128,128]
   python agents/run.py --task=goto --agent=selector|flat|steer|block_alternate
       [--primitives=agents/pretrained] [--act_every=3]
 
@@ -132,9 +132,8 @@ def main(argv):
       metrics, _ = evaluate.evaluate(policies.load_policy(policy_path), FLAGS.task,
                                      episodes=FLAGS.eval_episodes, seed=FLAGS.seed + 1000)
       files.write_text(os.path.join(workdir, 'eval.json'), json.dumps(metrics, indent=2))
-      print('evaluation (deterministic, %d episodes):' % FLAGS.eval_episodes)
-      for key, value in metrics.items():
-        print(f'  {key:>20}: {value:.3f}' if isinstance(value, float) else f'  {key:>20}: {value}')
+      print(evaluate.metrics_table(
+          metrics, f'evaluation (deterministic, {FLAGS.eval_episodes} episodes):'))
   except (ValueError, checkpointing.CheckpointError) as e:
     sys.exit(f'error: {e}')
   except vector_env.WorkerError as e:

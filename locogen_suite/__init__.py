@@ -14,7 +14,13 @@ import importlib.util
 import sys
 import warnings
 
-from dm_control import suite as _dm_suite
+with warnings.catch_warnings():
+  # Where MUJOCO_GL is unset, dm_control tries GLFW first, and GLFW warns in two lines at every
+  # import when there is no X display (error 65550). Nothing here needs a display: headless
+  # rendering takes MUJOCO_GL=egl (the command lines set it), and a viewer without a display says
+  # so itself (display.require_display).
+  warnings.filterwarnings('ignore', message=r'\(65550\)', module='glfw')
+  from dm_control import suite as _dm_suite
 
 from locogen_suite import locogen_ant
 from locogen_suite.locogen_ant import GOAL_RADIUS

@@ -1,4 +1,5 @@
-"""Whether a viewer window can be opened here, with a one-line explanation when it cannot."""
+"""Whether a viewer window can be opened here, with a one-line explanation when it cannot, and
+`launch_viewer`, which opens dm_control's viewer already running."""
 
 import os
 import shlex
@@ -17,18 +18,22 @@ def _current_command():
   return shlex.join(['python', *program, *sys.argv[1:]])
 
 
-def require_display(command=None):
+def require_display(command=None, headless=None):
   """Raises NoDisplayError, with a one-line message, unless GLFW can open a window.
 
   Args:
     command: The command to suggest running under xvfb-run; by default, this process's own.
+    headless: A command that records the same thing to a video instead, with no display; by
+      default, one that records a pretrained controller on goto.
   """
-  hint = (f'Run it under a virtual display (xvfb-run -a {command or _current_command()}), or '
-          'render frames offscreen with MUJOCO_GL=egl instead.')
+  headless = headless or ('python -m agents.evaluate --policy=walk_flat --task=goto --episodes=1 '
+                          '--video=goto.mp4')
+  hint = (f'Without one, record a video: {headless}; or run it under a virtual display: '
+          f'xvfb-run -a {command or _current_command()}.')
   # Checked first because it is the usual case (ssh, containers, CI) and needs no GLFW.
   if sys.platform.startswith('linux') and not (os.environ.get('DISPLAY') or
                                                os.environ.get('WAYLAND_DISPLAY')):
-    raise NoDisplayError('The viewer needs a display, but neither DISPLAY nor WAYLAND_DISPLAY '
+    raise NoDisplayError(f'The viewer needs a display, and neither DISPLAY nor WAYLAND_DISPLAY '
                          f'is set. {hint}')
   try:
     import glfw  # pylint: disable=g-import-not-at-top
@@ -46,3 +51,22 @@ def require_display(command=None):
     reason = description.decode(errors='replace') if description else 'no reason given'
     raise NoDisplayError(f'The viewer needs a display, but GLFW could not open one ({reason}). '
                          f'{hint}')
+
+
+def launch_viewer(environment_loader, policy=None, title='Explorer'):
+  """Opens dm_control's viewer on the environment, running; returns when the window closes.
+
+  dm_control's viewer starts paused and says so only in its status panel, so a newcomer sees a
+  still ant. Its pause switch is the application's private `_pause_subject`; where a dm_control
+  release lacks it, this prints how to start instead.
+  """
+  from dm_control.viewer import application  # pylint: disable=g-import-not-at-top
+  app = application.Application(title=title)
+  pause = getattr(app, '_pause_subject', None)
+  if getattr(pause, 'value', None) is True and hasattr(pause, 'toggle'):
+    pause.toggle()  # Its `value` setter does not set the value (dm_control 1.0.x).
+  if getattr(pause, 'value', None) is False:
+    print('viewer running: Space pauses, Backspace restarts, F1 lists the keys.', flush=True)
+  else:
+    print('viewer open: press Space to run (Backspace restarts, F1 lists the keys).', flush=True)
+  app.launch(environment_loader=environment_loader, policy=policy)

@@ -19,8 +19,8 @@ _TINY = ['--num_envs=2', '--num_workers=0', '--network=16,16']
 
 
 def _python(*args, **kwargs):
-  return subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=_REPO,
-                        timeout=kwargs.pop('timeout', 240), **kwargs)
+  return subprocess.run([sys.executable, *args], capture_output=True, text=True,
+                        cwd=kwargs.pop('cwd', _REPO), timeout=kwargs.pop('timeout', 240), **kwargs)
 
 
 @pytest.mark.parametrize('flag, expected', [
@@ -147,13 +147,38 @@ def test_view_without_a_display_says_so_in_one_line(tmp_path):
   config = networks.NetworkConfig(keys, networks.observation_size(spec, keys), 8, (8,))
   path = str(tmp_path / 'policy.pt')
   policies.save_policy(path, networks.GaussianPolicy(config), {'task': 'goto'})
-  env = {k: v for k, v in os.environ.items() if k not in ('DISPLAY', 'WAYLAND_DISPLAY')}
+  env = {k: v for k, v in os.environ.items()
+         if k not in ('DISPLAY', 'WAYLAND_DISPLAY', 'MUJOCO_GL', 'PYOPENGL_PLATFORM')}
   result = _python(os.path.join(_REPO, 'agents', 'view.py'), f'--policy={path}', env=env)
   assert result.returncode == 1
-  assert 'needs a display' in result.stderr and 'Traceback' not in result.stderr
+  # One line, GLFW's warnings not included, and it names the headless route.
+  [message] = (result.stdout + result.stderr).strip().splitlines()
+  assert 'needs a display' in message
+  assert f'python -m agents.evaluate --policy={path} --task=goto --episodes=1 --video=goto.mp4' in (
+      message)
   missing = _python(os.path.join(_REPO, 'agents', 'view.py'), f'--policy={tmp_path}/none.pt',
                     env=env)
   assert missing.returncode == 1 and 'No checkpoint' in missing.stderr
+  # Pretrained controllers go by name; an unknown name lists them.
+  named = _python(os.path.join(_REPO, 'agents', 'view.py'), '--policy=walk_flat', env=env,
+                  cwd=str(tmp_path))
+  assert named.returncode == 1 and 'needs a display' in named.stderr
+  unknown = _python(os.path.join(_REPO, 'agents', 'view.py'), '--policy=walk_flt', env=env)
+  assert unknown.returncode == 1 and 'walk_flat, ' in unknown.stderr
+
+
+def test_evaluate_prints_the_table_of_run_py_and_json_on_request(tmp_path):
+  args = ['-m', 'agents.evaluate', '--policy=walk_pos_x', '--episodes=1',
+          '--task_kwargs={"time_limit": 0.5}']
+  result = _python(*args, cwd=str(tmp_path))  # A pretrained name, from outside the repo.
+  assert result.returncode == 0, result.stderr[-2000:]
+  lines = result.stdout.strip().splitlines()
+  assert lines[0] == 'evaluation of walk_pos_x on walk_pos_x (deterministic, 1 episodes, seed 0):'
+  assert '              episodes: 1' in lines and any('mean_speed: ' in line for line in lines)
+  as_json = _python(*args, '--json=-', cwd=str(tmp_path))
+  assert as_json.returncode == 0, as_json.stderr[-2000:]
+  metrics = json.loads(as_json.stdout)
+  assert metrics['episodes'] == 1 and metrics['policy'] == 'walk_pos_x'
 
 
 @pytest.mark.parametrize('flag, expected', [

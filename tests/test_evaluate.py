@@ -1,5 +1,8 @@
 """Evaluation metrics on hand-made trajectories with known answers, and on a real episode."""
 
+import os
+import shutil
+
 import numpy as np
 import pytest
 
@@ -50,3 +53,31 @@ def test_evaluate_runs_a_real_goto_episode():
   assert metrics['success_rate'] == 1.0 and metrics['reach_rate'] == 1.0
   assert metrics['mean_time_to_reach'] == 0.0
   assert results[0]['steps'] == 20
+
+
+def test_metrics_table_is_one_aligned_line_per_metric():
+  table = evaluate.metrics_table({'episodes': 3, 'mean_speed': 1.23456, 'mean_time_to_reach': None,
+                                  'policy_stats': {'real_time_factor': 0.5}}, 'evaluation:')
+  assert table.splitlines() == ['evaluation:',
+                                '              episodes: 3',
+                                '            mean_speed: 1.235',
+                                '    mean_time_to_reach: -',
+                                '          policy_stats: real_time_factor=0.500']
+
+
+def test_pretrained_controllers_resolve_by_name_from_any_folder(tmp_path, monkeypatch):
+  import agents  # pylint: disable=g-import-not-at-top
+  from agents import checkpointing  # pylint: disable=g-import-not-at-top
+  from agents import policies  # pylint: disable=g-import-not-at-top
+  monkeypatch.chdir(tmp_path)  # No agents/pretrained here.
+  shipped = os.path.join(os.path.dirname(agents.__file__), 'pretrained', 'walk_flat.pt')
+  assert policies.resolve('walk_flat') == policies.resolve('walk_flat.pt') == shipped
+  assert agents.load_policy('walk_pos_x').metadata['task'] == 'walk_pos_x'
+  # A file at the path wins over the name.
+  shutil.copy(os.path.join(os.path.dirname(shipped), 'walk_neg_y.pt'), tmp_path / 'walk_flat.pt')
+  assert policies.resolve('walk_flat.pt') == 'walk_flat.pt'
+  assert agents.load_policy('walk_flat.pt').metadata['task'] == 'walk_neg_y'
+  # Neither a file nor a name: one error, naming the pretrained controllers.
+  for missing in ('walk_flt', 'runs/walk_flat', str(tmp_path / 'walk_pos_x.pt')):
+    with pytest.raises(checkpointing.CheckpointError, match='No checkpoint at .*walk_flat, '):
+      policies.resolve(missing)

@@ -142,11 +142,26 @@ def test_fall_is_termination():
   assert info['timestep.discount'] == 0
 
 
-def test_stable_baselines3_ppo_learns():
+def test_stable_baselines3_ppo_trains_on_the_env():
+  # That SB3 runs on the env, not that it learns to walk: that takes millions of steps, and a
+  # few hundred show no trend, not even in the critic's loss (benchmarks/train_speed.py trains
+  # SB3 for real). It checks what can break here: SB3's checker accepts the env, PPO's rollout
+  # holds the env's real rewards, its update changes the weights, and the model acts in range.
   sb3 = pytest.importorskip('stable_baselines3')
+  import torch  # pylint: disable=g-import-not-at-top
+  from stable_baselines3.common import env_checker as sb3_checker  # pylint: disable=g-import-not-at-top
   env = gym.make('locogen/AntWalkPosX-v0')
+  with warnings.catch_warnings():
+    warnings.simplefilter('error', UserWarning)  # SB3 warns of what it handles badly: none.
+    sb3_checker.check_env(env, warn=True)
   model = sb3.PPO('MultiInputPolicy', env, n_steps=64, batch_size=32, n_epochs=1, seed=0,
                   device='cpu')
+  before = [parameter.detach().clone() for parameter in model.policy.parameters()]
   model.learn(total_timesteps=128)
+  assert model.num_timesteps == 128
+  assert any(not torch.equal(old, new) for old, new in zip(before, model.policy.parameters()))
+  rewards = model.rollout_buffer.rewards
+  assert np.all((rewards >= 0) & (rewards <= 1))  # The tasks' rewards lie in [0, 1]...
+  assert rewards.std() > 0.01  # ... and vary with what the ant does.
   action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
-  assert action.shape == (8,)
+  assert action.shape == (8,) and np.all(np.abs(action) <= 1)

@@ -478,6 +478,72 @@ def test_only_the_command_sees_the_goal():
   assert not np.allclose(before['command'], after['command'])
 
 
+@pytest.mark.parametrize('yaw, pitch', [(math.pi / 2, 0.0), (-2.0, 0.0), (0.7, 0.5)])
+def test_torso_velocities_are_observed_in_the_torso_frame(yaw, pitch):
+  # With a yaw, a world-frame reading differs from the torso frame's; with a pitch, so does a
+  # reading rotated by the yaw alone.
+  env = _env('goto')
+  env.reset()
+  physics = env.physics
+  _pose(physics, z=1.5, quat=_quat(yaw=yaw, pitch=pitch))
+  torso_to_world = physics.named.data.xmat['torso'].reshape(3, 3)
+  world_velocity = np.array([1.0, -0.5, 0.3])
+  physics.data.qvel[:3] = world_velocity  # A free joint's linear velocity: world frame.
+  physics.forward()
+  observation = env.task.get_observation(physics)
+  np.testing.assert_allclose(observation['torso_velocity'], torso_to_world.T @ world_velocity,
+                             atol=1e-9)
+  assert not np.allclose(observation['torso_velocity'], world_velocity, atol=0.1)
+
+  body_rate = np.array([0.2, -0.4, 0.8])
+  physics.data.qvel[:3] = 0.0
+  physics.data.qvel[3:6] = body_rate  # A free joint's angular velocity: the body's own frame.
+  physics.forward()
+  observation = env.task.get_observation(physics)
+  np.testing.assert_allclose(observation['torso_angular_velocity'], body_rate, atol=1e-9)
+  assert not np.allclose(observation['torso_angular_velocity'], torso_to_world @ body_rate,
+                         atol=0.1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The initial state: upright at the origin, a random yaw, random joint angles within range.
+
+
+def _start_positions(task_name, episodes=40):
+  """qpos at the first observation of `episodes` episodes of one seeded environment."""
+  env = _env(task_name)
+  starts = [(env.reset(), env.physics.data.qpos.copy())[1] for _ in range(episodes)]
+  return np.array(starts), env.physics.model
+
+
+@pytest.mark.parametrize('task_name', ['walk_pos_x', 'goto'])
+def test_episodes_start_upright_at_the_origin_facing_a_random_yaw(task_name):
+  qpos, _ = _start_positions(task_name)
+  np.testing.assert_array_equal(qpos[:, :2], 0.0)
+  quat = qpos[:, 3:7]
+  np.testing.assert_allclose(quat[:, 1:3], 0.0, atol=1e-12)  # A turn about z only: upright.
+  yaws = 2 * np.arctan2(quat[:, 3], quat[:, 0])
+  yaws = (yaws + np.pi) % (2 * np.pi) - np.pi
+  # Uniform over the circle: all four quadrants, and the spread of a uniform draw (std 1.81; a
+  # fixed yaw has 0).
+  assert set(np.floor((yaws + np.pi) / (np.pi / 2)).astype(int)) == {0, 1, 2, 3}
+  assert np.std(yaws) > 1.4
+
+
+@pytest.mark.parametrize('task_name', ['walk_pos_x', 'goto'])
+def test_episodes_start_with_each_joint_at_a_random_angle_within_its_range(task_name):
+  qpos, model = _start_positions(task_name)
+  hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mj.mjtJoint.mjJNT_HINGE]
+  assert len(hinges) == _NUM_ACTIONS
+  for joint in hinges:
+    name = model.joint(joint).name
+    lower, upper = model.jnt_range[joint]
+    assert model.jnt_limited[joint] and lower < upper, name
+    angles = qpos[:, model.jnt_qposadr[joint]]
+    assert np.all((lower <= angles) & (angles <= upper)), (name, angles.min(), angles.max())
+    assert np.ptp(angles) > 0.6 * (upper - lower), name  # Drawn across the range, not fixed.
+
+
 # ---------------------------------------------------------------------------------------------
 # Walk headings and goal-free walk models.
 

@@ -45,19 +45,25 @@ env.reset()
 env.step(np.zeros(env.action_spec().shape))
 
 distribution = importlib.metadata.distribution('locogen')
-entry_points = {}
-for entry_point in distribution.entry_points:
-  try:
-    entry_point.load()
-    entry_points[entry_point.value] = None
-  except Exception as error:  # Reported by test_installed_entry_points_resolve.
-    entry_points[entry_point.value] = repr(error)
+
+# Pretrained controllers by name, from a folder that holds none of them.
+import agents
+from agents import checkpointing, policies
+policy = agents.load_policy('walk_flat')
+action = policy(env.reset())
+try:
+  agents.load_policy('no_such_controller')
+  unknown = None
+except checkpointing.CheckpointError as error:
+  unknown = str(error)
 print(json.dumps({
     'package': locogen_suite.__file__,
     'model': str(importlib.resources.files('locogen_suite.models').joinpath('locogen_ant.xml')),
     'model_physics': type(env.physics).__module__,
     'distribution': str(distribution.locate_file('')),
-    'entry_points': entry_points,
+    'pretrained': [policies.resolve('walk_flat'), policies.resolve('walk_flat.pt')],
+    'action': [float(a) for a in action],
+    'unknown_name': unknown,
     'xml': xml.__file__,
     'tasks': tasks,
 }))
@@ -154,6 +160,10 @@ def installed(request, distributions, tmp_path_factory):
         distributions[kind]], env=env)
   elsewhere = tmp_path_factory.mktemp(f'elsewhere_{kind}')
   report = json.loads(_run([python, '-c', _CHECK], cwd=elsewhere, env=env).splitlines()[-1])
+  # README's quickstart, less the video (the rendering tests cover that), from outside the repo.
+  report['quickstart'] = _run([python, '-m', 'agents.evaluate', '--policy=walk_flat', '--task=goto',
+                               '--episodes=1', '--task_kwargs={"time_limit": 1}'],
+                              cwd=elsewhere, env=env)
   return kind, purelib.resolve(), report
 
 
@@ -184,11 +194,18 @@ def test_installed_package_does_not_shadow_the_standard_library_xml(installed):
   assert not (purelib / 'xml').exists()
 
 
-def test_installed_entry_points_resolve(installed):
-  # The check script tried to load every entry point that the distribution declares.
-  _, _, report = installed
-  failed = {value: error for value, error in report['entry_points'].items() if error is not None}
-  assert not failed
+# setup.py declares no entry points (Gymnasium 1.0 dropped plugin loading; see its comment), so
+# there is none to load. What the install must resolve by name are the pretrained controllers.
+def test_installed_package_loads_pretrained_controllers_by_name_from_any_folder(installed):
+  _, purelib, report = installed
+  shipped = (_REPO / 'agents' / 'pretrained' / 'walk_flat.pt').read_bytes()
+  for path in report['pretrained']:
+    assert _is_within(path, purelib) and not _is_within(path, _REPO), path
+    assert Path(path).read_bytes() == shipped
+  assert len(report['action']) == 8 and all(abs(a) <= 1 for a in report['action'])
+  assert 'walk_flat' in report['unknown_name'] and 'walk_pos_x' in report['unknown_name']
+  assert 'evaluation of walk_flat on goto' in report['quickstart']
+  assert 'success_rate' in report['quickstart']
 
 
 def test_wheel_holds_the_model_and_no_xml_package(distributions):

@@ -63,7 +63,7 @@ def test_a_new_method_runs_through_run_evaluate_and_compare(tmp_path):
   assert json.loads((workdir / 'eval.json').read_text())['episodes'] == 1
 
   evaluated = _python('evaluate.py', f'--policy={workdir / "policy.pt"}', '--episodes=1',
-                      env=env)
+                      '--json=-', env=env)
   assert evaluated.returncode == 0, evaluated.stderr
   assert json.loads(evaluated.stdout)['task'] == 'goto'
 
