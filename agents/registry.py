@@ -28,6 +28,7 @@ _MODULES = (
     'agents.methods.selector',
     'agents.methods.steer',
     'agents.methods.block_alternate',
+    'agents.methods.sac',
     'agents.methods.distill',
 )
 EXTRA_METHODS_VARIABLE = 'LOCOGEN_METHODS'

@@ -1,0 +1,67 @@
+"""`sac`: one policy trained off-policy with Soft Actor-Critic, from a replay table.
+
+It acts in the same batched environments and EnvironmentLoop as PPO. Every environment step
+adds one transition per environment to the replay table (`adders.ReplayAdder`); the learner then
+makes the updates that the update-to-data ratio `utd` owes (`learners.sac`). Its policy file is
+of kind 'squashed_gaussian': the deterministic action is tanh of the mean.
+"""
+
+import dataclasses
+
+from agents import adders
+from agents import policies
+from agents import training
+from agents.learners import sac
+
+NAME = 'sac'
+HELP = 'Soft Actor-Critic, off-policy from a replay table'
+TASKS = None
+PRESET = dict(hidden=sac.SACConfig().hidden, activation='relu')
+KIND = 'squashed_gaussian'
+CONTROLLERS = {}
+# The learner's 256x256 matmuls on batches of 256 gain from both cores; the workers step the
+# environments while it waits.
+NUM_THREADS = 2
+
+
+def load(path, state):
+  return policies.load_network_policy(path, state, sac.SquashedGaussianPolicy)
+
+
+POLICY_KINDS = {KIND: load}
+
+
+def save(path, policy, metadata, stop_at_goal=None):
+  policies.save_network_policy(path, KIND, policy, metadata, stop_at_goal)
+
+
+def train(config, run, progress=True):
+  settings = run.settings(dataclasses.replace(sac.SACConfig(), hidden=tuple(config.hidden)))
+  environment = training.batched_environment(config)
+  try:
+    spec, action_spec = environment.observation_spec(), environment.action_spec()
+    network = training.network_config(config, spec, action_spec.shape[0])
+    network = dataclasses.replace(network, hidden=tuple(settings.hidden), activation='relu')
+    table = adders.ReplayTable(settings.replay_capacity, network.obs_dim, network.action_dim)
+    adder = adders.ReplayAdder(table, network.obs_keys, settings.n_step, settings.discount)
+    learner = sac.SACLearner(network, table, settings, seed=config.seed)
+    description = {'task': config.task, 'domain': config.domain, 'agent': config.agent,
+                   'network': network.to_dict(), 'learner': settings.to_dict()}
+    metadata = training.policy_metadata(config, run)
+    radius = training.stop_radius(config)
+
+    def make_agent(on_update):
+      # A resumed run refills its new, empty table with the restored policy, not at random.
+      warmup = settings.warmup_steps if run.start_steps is None else 0
+      actor = sac.SACActor(sac.SquashedGaussianPolicy(network, settings.log_std_bounds),
+                           variable_source=learner, adder=adder, warmup_steps=warmup,
+                           seed=config.seed)
+      actor.update()
+      return sac.OffPolicyAgent(actor, learner, on_update)
+
+    return training.run_loop(
+        config, run, environment, learner, make_agent, description,
+        lambda: save(run.policy_path, learner.policy, metadata, radius), progress,
+        num_threads=NUM_THREADS)
+  finally:
+    environment.close()

@@ -1,0 +1,276 @@
+"""The off-policy stack: replay table and adder semantics, the SAC learner, its policy and actor."""
+
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from agents import environment_loop
+from agents import networks
+from agents import vector_env
+from agents.adders import replay
+from agents.learners import sac
+from tests import fake_envs
+
+
+def _transitions(values, observation_size=2, action_size=1):
+  """Transitions whose every field holds `values` (one per row), so rows can be told apart."""
+  values = np.asarray(values, np.float32)
+  return replay.Transitions(
+      observation=np.repeat(values[:, None], observation_size, 1),
+      action=np.repeat(values[:, None], action_size, 1), reward=values, discount=values,
+      next_observation=np.repeat(values[:, None], observation_size, 1) + 1)
+
+
+def _collect(make_environment, num_envs, steps, n_step=1, discount=0.99):
+  """Runs zero actions for `steps` batch steps; returns every stored transition, oldest first."""
+  environment = vector_env.BatchedEnvironment(make_environment, num_envs)
+  table = replay.ReplayTable(1000, 1, 1)
+  adder = replay.ReplayAdder(table, ['t'], n_step=n_step, discount=discount)
+  timestep = environment.reset()
+  adder.add_first(timestep)
+  for _ in range(steps):
+    action = np.zeros((num_envs, 1))
+    timestep = environment.step(action)
+    adder.add(action, timestep)
+  return table.newest(len(table))
+
+
+def test_ring_buffer_wraps_around_and_samples_what_it_holds():
+  table = replay.ReplayTable(5, 2, 1)
+  table.add(_transitions([0, 1, 2, 3]))
+  table.add(_transitions([4, 5, 6]))
+  assert len(table) == 5 and table.num_added == 7
+  newest = table.newest(5)
+  np.testing.assert_array_equal(newest['reward'], [2, 3, 4, 5, 6])
+  np.testing.assert_array_equal(newest['next_observation'][:, 0], [3, 4, 5, 6, 7])
+  batch = table.sample((3, 50), np.random.default_rng(0))
+  assert batch['observation'].shape == (3, 50, 2) and batch['reward'].shape == (3, 50)
+  assert set(batch['reward'].ravel()) == {2, 3, 4, 5, 6}  # Rows 0 and 1 were overwritten.
+  # Each sampled row is one stored transition, its fields kept together.
+  np.testing.assert_array_equal(batch['action'][..., 0], batch['reward'])
+  table.add(_transitions(np.arange(10, 22)))  # More than the capacity at once: the newest 5.
+  np.testing.assert_array_equal(table.newest(5)['reward'], [17, 18, 19, 20, 21])
+
+
+def test_sampling_an_empty_table_raises():
+  with pytest.raises(ValueError, match='empty'):
+    replay.ReplayTable(5, 2, 1).sample(4, np.random.default_rng(0))
+
+
+def test_adder_skips_the_step_that_only_resets_an_environment():
+  # Episodes of 2 and 3 steps, so the two environments reset at different times.
+  data = _collect(lambda i: fake_envs.CountingEnv(length=2 + i), num_envs=2, steps=12)
+  # A reset would appear as a transition from t = length to the new episode's t = 0.
+  np.testing.assert_array_equal(data['next_observation'], data['observation'] + 1)
+  # 12 steps: the 2-step env spends 4 of them resetting, the 3-step env 3 (the 12th resets it).
+  assert len(data['reward']) == (12 - 4) + (12 - 3)
+
+
+def test_truncation_bootstraps_and_termination_does_not():
+  truncated = _collect(lambda i: fake_envs.CountingEnv(length=3), num_envs=1, steps=3)
+  np.testing.assert_array_equal(truncated['discount'], [1, 1, 1])
+  terminated = _collect(lambda i: fake_envs.CountingEnv(length=5, terminate_at=2), num_envs=1,
+                        steps=2)
+  np.testing.assert_array_equal(terminated['discount'], [1, 0])
+
+
+def test_n_step_returns_by_hand():
+  # Rewards are 1, 2, 3, 4 (the step index); gamma 0.5, n = 2. The stored discount is
+  # gamma^(k-1) times the environment's, for a k-step transition.
+  data = _collect(lambda i: fake_envs.CountingEnv(length=4), num_envs=1, steps=4, n_step=2,
+                  discount=0.5)
+  order = np.argsort(data['observation'][:, 0])
+  np.testing.assert_allclose(data['observation'][order, 0], [0, 1, 2, 3])
+  np.testing.assert_allclose(data['reward'][order], [1 + 0.5 * 2, 2 + 0.5 * 3, 3 + 0.5 * 4, 4])
+  np.testing.assert_allclose(data['discount'][order], [0.5, 0.5, 0.5, 1])
+  np.testing.assert_allclose(data['next_observation'][order, 0], [2, 3, 4, 4])
+
+  # A fall at step 3 zeroes the bootstrap of every transition that reaches it.
+  # The 5th step starts a new episode, whose first transition waits for its second step.
+  data = _collect(lambda i: fake_envs.CountingEnv(length=5, terminate_at=3), num_envs=1, steps=5,
+                  n_step=2, discount=0.5)
+  np.testing.assert_allclose(data['observation'][:, 0], [0, 1, 2])
+  np.testing.assert_allclose(data['reward'], [1 + 0.5 * 2, 2 + 0.5 * 3, 3])
+  np.testing.assert_allclose(data['discount'], [0.5, 0, 0])
+  np.testing.assert_allclose(data['next_observation'][:, 0], [2, 3, 3])
+
+
+def _network(obs_dim=3, action_dim=2, hidden=(32, 32)):
+  return networks.NetworkConfig(obs_keys=('x',), obs_dim=obs_dim, action_dim=action_dim,
+                                hidden=hidden, activation='relu')
+
+
+def _random_transitions(rng, n):
+  return replay.Transitions(
+      rng.normal(size=(n, 3)).astype(np.float32), rng.uniform(-1, 1, (n, 2)).astype(np.float32),
+      rng.uniform(size=n).astype(np.float32), (rng.uniform(size=n) > 0.1).astype(np.float32),
+      rng.normal(size=(n, 3)).astype(np.float32))
+
+
+def _filled_learner(matmul_precision='highest', seed=0, table=None, **overrides):
+  config = sac.SACConfig(batch_size=16, warmup_steps=64, hidden=(32, 32),
+                         matmul_precision=matmul_precision, **overrides)
+  if table is None:
+    table = replay.ReplayTable(1000, 3, 2)
+    table.add(_random_transitions(np.random.default_rng(seed), 96))
+  return sac.SACLearner(_network(), table, config, seed=seed), table
+
+
+def test_learner_waits_for_warmup_then_changes_weights():
+  table = replay.ReplayTable(1000, 3, 2)
+  rng = np.random.default_rng(0)
+  table.add(_random_transitions(rng, 50))
+  learner, _ = _filled_learner(table=table)
+  assert learner.step() == {}  # 50 transitions: still warming up.
+  table.add(_random_transitions(rng, 46))
+  before = {k: v.clone() for k, v in learner.save()['policy'].items()}
+  critic = [p.detach().clone() for p in learner.critic.parameters()]
+  target = [p.detach().clone() for p in learner.target_critic.parameters()]
+  metrics = learner.step()
+  assert metrics['updates'] == 96 - 64 and learner.num_updates == 32
+  for name in ('critic_loss', 'actor_loss', 'alpha', 'entropy', 'q'):
+    assert np.isfinite(metrics[name]), name
+  assert metrics['alpha'] != 1.0  # The temperature moved too.
+  after = learner.get_variables(['policy'])[0]
+  assert any(not torch.equal(before[k], after[k]) for k in before if 'weight' in k)
+  assert all(not torch.equal(a, p) for a, p in zip(critic, learner.critic.parameters()))
+  for old, new, online in zip(target, learner.target_critic.parameters(),
+                              learner.critic.parameters()):
+    assert not torch.equal(old, new)
+    # Polyak averaging: the target moved towards the critic, and only a little.
+    assert (new - old).abs().max() < (online.detach() - old).abs().max()
+  assert learner.step() == {}  # Nothing new in the table, so nothing is due.
+  table.add(_random_transitions(rng, 3))
+  assert learner.step()['updates'] == 3
+
+
+def test_utd_and_actor_every():
+  learner, table = _filled_learner(utd=0.5, actor_every=2)
+  assert learner.step()['updates'] == 16  # Half an update per transition past the warm-up.
+  table.add(_random_transitions(np.random.default_rng(1), 3))
+  assert learner.step()['updates'] == 1 and learner._credit == 0.5  # pylint: disable=protected-access
+  policy = {k: v.clone() for k, v in learner.policy.state_dict().items()}
+  assert learner.num_updates == 17  # So the next update, the 18th, is one the actor sits out.
+  table.add(_random_transitions(np.random.default_rng(2), 1))
+  assert learner.step()['updates'] == 1
+  for name, value in learner.policy.state_dict().items():
+    assert torch.equal(value, policy[name]) or 'normalizer' in name, name
+
+
+def test_resume_with_an_empty_table_refills_it_first():
+  learner, _ = _filled_learner()
+  learner.step()
+  state = learner.save()
+  table = replay.ReplayTable(1000, 3, 2)
+  resumed, _ = _filled_learner(table=table)
+  resumed.restore(state)
+  rng = np.random.default_rng(3)
+  table.add(_random_transitions(rng, 60))
+  assert resumed.step() == {}  # Refilling: fewer than warmup_steps transitions.
+  table.add(_random_transitions(rng, 10))
+  assert resumed.step()['updates'] == 70 - 64
+  assert resumed.num_updates == 32 + 6
+
+
+def test_save_load_restore_gives_identical_updates():
+  learner, table = _filled_learner()
+  learner.step()
+  buffer = io.BytesIO()
+  torch.save(learner.save(), buffer)
+  buffer.seek(0)
+  state = torch.load(buffer, weights_only=True)
+
+  more = _transitions(np.linspace(0, 1, 20), observation_size=3, action_size=2)
+  table.add(more)
+  expected = learner.step()
+  expected_policy = learner.get_variables(['policy'])[0]
+
+  other, _ = _filled_learner(seed=1, table=table)
+  other.restore(state)
+  # The table is shared, so `other` sees what `learner` saw after the checkpoint.
+  assert other.step() == expected
+  for name, value in other.get_variables(['policy'])[0].items():
+    torch.testing.assert_close(value, expected_policy[name], rtol=0, atol=0)
+
+
+def test_config_round_trips_through_plain_values():
+  config = sac.SACConfig(hidden=(64, 32), n_step=3)
+  assert sac.SACConfig.from_dict(config.to_dict()) == config
+
+
+def test_restore_rejects_another_network():
+  learner, _ = _filled_learner()
+  state = learner.save()
+  state['network_config'] = dict(state['network_config'], obs_dim=5)
+  with pytest.raises(ValueError, match='network'):
+    learner.restore(state)
+
+
+def test_twin_critic_members_are_independent_networks():
+  torch.manual_seed(0)
+  critic = sac.TwinCritic(5, (64, 64))
+  features, action = torch.randn(128, 3), torch.rand(128, 2)
+  q = critic(features, action)
+  assert q.shape == (2, 128)
+  for member in range(2):  # Each member is an ordinary ReLU MLP.
+    x = torch.cat([features, action], -1)
+    for w, b in list(zip(critic.weights, critic.biases))[:-1]:
+      x = torch.relu(x @ w[member] + b[member])
+    expected = x @ critic.weights[-1][member, 0] + critic.biases[-1][member, 0]
+    torch.testing.assert_close(q[member], expected)
+
+
+def test_reduced_matmul_precision_is_scoped_to_the_learner():
+  learner, _ = _filled_learner(matmul_precision='medium')
+  torch.set_float32_matmul_precision('highest')
+  assert learner.step()['updates'] == 32
+  assert torch.get_float32_matmul_precision() == 'highest'
+
+
+def test_squashed_gaussian_policy_acts_in_bounds_with_the_right_log_prob():
+  torch.manual_seed(0)
+  policy = sac.SquashedGaussianPolicy(_network())
+  with torch.no_grad():
+    policy.net.out.weight.mul_(1000)  # Large pre-tanh values, to test the bounds and stability.
+  obs = 10 * torch.randn(512, 3)
+  action = policy(obs)
+  sample, log_prob = policy.sample(obs)
+  assert action.shape == sample.shape == (512, 2) and log_prob.shape == (512,)
+  assert action.abs().max() <= 1 and sample.abs().max() <= 1
+  assert torch.isfinite(log_prob).all()
+
+  # With modest values, the log-probability matches torch's tanh-transformed Normal.
+  policy = sac.SquashedGaussianPolicy(_network())
+  noise = torch.randn(64, 2)
+  sample, log_prob = policy.sample(obs[:64] / 10, noise)
+  mean, log_std = policy._heads(policy.normalizer(obs[:64] / 10))  # pylint: disable=protected-access
+  distribution = torch.distributions.TransformedDistribution(
+      torch.distributions.Normal(mean, log_std.exp()), torch.distributions.TanhTransform())
+  u = mean + noise * log_std.exp()
+  torch.testing.assert_close(sample, torch.tanh(u))
+  torch.testing.assert_close(log_prob, distribution.log_prob(torch.tanh(u)).sum(-1), rtol=1e-4,
+                             atol=1e-3)
+
+
+def test_agent_runs_in_the_environment_loop_and_learns_after_warmup():
+  config = sac.SACConfig(batch_size=32, warmup_steps=100, hidden=(32, 32))
+  environment = vector_env.BatchedEnvironment(fake_envs.make_reach, 4)
+  network = sac.network_config(['state'], 2, 1, config)
+  table = replay.ReplayTable(10_000, 2, 1)
+  learner = sac.SACLearner(network, table, config)
+  actor = sac.SACActor(sac.SquashedGaussianPolicy(network), learner,
+                       replay.ReplayAdder(table, ['state']), warmup_steps=100)
+  logged = []
+  loop = environment_loop.EnvironmentLoop(
+      environment, sac.OffPolicyAgent(actor, learner, on_update=logged.append))
+  loop.run(num_steps=100)
+  assert not logged and table.num_added == 100  # 25 batch steps of 4: only warm-up so far.
+  loop.run(num_steps=200)
+  # A reach episode is 20 steps, so 15 resets happened; none of them was stored.
+  assert table.num_added == actor.num_steps == 300
+  assert logged and learner.num_updates == 300 - 100
+  # The actor acts with the learner's latest weights.
+  for name, value in actor._policy.state_dict().items():  # pylint: disable=protected-access
+    torch.testing.assert_close(value, learner.policy.state_dict()[name])
