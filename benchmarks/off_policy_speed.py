@@ -31,6 +31,7 @@ from absl import flags
 import numpy as np
 import torch
 
+from agents import agent as agent_lib
 from agents import counting
 from agents import environment_loop
 from agents import environments
@@ -84,7 +85,7 @@ class _Ours:
     self.metrics = {}
     actor = sac.SACActor(sac.SquashedGaussianPolicy(network, self.config.log_std_bounds),
                          self.learner, adder, self.config.warmup_steps, seed=FLAGS.seed)
-    agent = sac.OffPolicyAgent(actor, self.learner, on_update=self.metrics.update)
+    agent = agent_lib.Agent(actor, self.learner, on_update=self.metrics.update)
     self.counter = counting.Counter()
     self.loop = environment_loop.EnvironmentLoop(self.environment, agent, self.counter)
     self.steps, self.seconds, self.curve = 0, 0.0, []

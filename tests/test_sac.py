@@ -6,12 +6,22 @@ import numpy as np
 import pytest
 import torch
 
+from agents import agent as agent_lib
 from agents import environment_loop
 from agents import networks
 from agents import vector_env
 from agents.adders import replay
 from agents.learners import sac
 from tests import fake_envs
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+  """Tiny networks gain nothing from threads, whose waits grow long when the cores are busy."""
+  threads = torch.get_num_threads()
+  torch.set_num_threads(1)
+  yield
+  torch.set_num_threads(threads)
 
 
 def _transitions(values, observation_size=2, action_size=1):
@@ -150,7 +160,8 @@ def test_utd_and_actor_every():
   learner, table = _filled_learner(utd=0.5, actor_every=2)
   assert learner.step()['updates'] == 16  # Half an update per transition past the warm-up.
   table.add(_random_transitions(np.random.default_rng(1), 3))
-  assert learner.step()['updates'] == 1 and learner._credit == 0.5  # pylint: disable=protected-access
+  assert learner.step()['updates'] == 1
+  assert learner._credit == 0.5  # pylint: disable=protected-access
   policy = {k: v.clone() for k, v in learner.policy.state_dict().items()}
   assert learner.num_updates == 17  # So the next update, the 18th, is one the actor sits out.
   table.add(_random_transitions(np.random.default_rng(2), 1))
@@ -245,7 +256,8 @@ def test_squashed_gaussian_policy_acts_in_bounds_with_the_right_log_prob():
   policy = sac.SquashedGaussianPolicy(_network())
   noise = torch.randn(64, 2)
   sample, log_prob = policy.sample(obs[:64] / 10, noise)
-  mean, log_std = policy._heads(policy.normalizer(obs[:64] / 10))  # pylint: disable=protected-access
+  features = policy.normalizer(obs[:64] / 10)
+  mean, log_std = policy._heads(features)  # pylint: disable=protected-access
   distribution = torch.distributions.TransformedDistribution(
       torch.distributions.Normal(mean, log_std.exp()), torch.distributions.TanhTransform())
   u = mean + noise * log_std.exp()
@@ -264,7 +276,7 @@ def test_agent_runs_in_the_environment_loop_and_learns_after_warmup():
                        replay.ReplayAdder(table, ['state']), warmup_steps=100)
   logged = []
   loop = environment_loop.EnvironmentLoop(
-      environment, sac.OffPolicyAgent(actor, learner, on_update=logged.append))
+      environment, agent_lib.Agent(actor, learner, on_update=logged.append))
   loop.run(num_steps=100)
   assert not logged and table.num_added == 100  # 25 batch steps of 4: only warm-up so far.
   loop.run(num_steps=200)

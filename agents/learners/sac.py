@@ -8,6 +8,7 @@ a' ~ pi(.|s') and a~ ~ pi(.|s) reparameterised, alpha = exp(log_alpha):
   L_alpha    = -mean(log_alpha * (log pi(a~|s) + H_target))
   Q'         <- (1 - tau) Q' + tau Q
 `d` is the table's discount (0 after a fall, gamma^(n-1) after n steps; see adders/replay.py).
+The actor and alpha step on every `actor_every`-th update only, as in TD3.
 
 Call `step()` once per step of the whole batch of environments. Every transition that reaches the
 table after its first `warmup_steps` earns `utd` gradient updates, and `step()` makes the ones due:
@@ -232,7 +233,9 @@ class SACLearner(core.Learner):
     loss.backward()
     self.optimizer.step()
     with torch.no_grad():
-      torch._foreach_lerp_(self._target_params, self._critic_params, self.config.tau)  # pylint: disable=protected-access
+      # Polyak averaging, in one call for all the parameters.
+      # pylint: disable-next=protected-access
+      torch._foreach_lerp_(self._target_params, self._critic_params, self.config.tau)
       # Kept as tensors: reading them out per update would cost more than the update's tail.
       self._metrics[:3] = critic_loss.detach(), q.detach().mean(), target.mean()
       if update_actor:
@@ -336,31 +339,3 @@ class SACActor(core.Actor):
     if self._variable_source is not None:
       [state] = self._variable_source.get_variables(['policy'])
       self._policy.load_state_dict(state)
-
-
-class OffPolicyAgent(core.Actor):
-  """Acts with `actor` and steps `learner` after every environment step (a single process).
-
-  The learner decides how many updates are due; when it made some, the actor pulls the new
-  weights and `on_update(metrics)` is called (logging, checkpointing).
-  """
-
-  def __init__(self, actor, learner, on_update=None):
-    self._actor, self._learner = actor, learner
-    self._on_update = on_update
-
-  def select_action(self, observation):
-    return self._actor.select_action(observation)
-
-  def observe_first(self, timestep):
-    self._actor.observe_first(timestep)
-
-  def observe(self, action, next_timestep):
-    self._actor.observe(action, next_timestep)
-
-  def update(self, wait=False):
-    metrics = self._learner.step()
-    if metrics:
-      self._actor.update()
-      if self._on_update is not None:
-        self._on_update(metrics)

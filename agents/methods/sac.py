@@ -9,6 +9,7 @@ of kind 'squashed_gaussian': the deterministic action is tanh of the mean.
 import dataclasses
 
 from agents import adders
+from agents import agent as agent_lib
 from agents import policies
 from agents import training
 from agents.learners import sac
@@ -19,9 +20,9 @@ TASKS = None
 PRESET = dict(hidden=sac.SACConfig().hidden, activation='relu')
 KIND = 'squashed_gaussian'
 CONTROLLERS = {}
-# The learner's 256x256 matmuls on batches of 256 gain from both cores; the workers step the
-# environments while it waits.
-NUM_THREADS = 2
+# One thread: on a quiet machine two save about 17% per update, but when other work loads the
+# cores two make each update 10-15x slower (measured: 50-80 ms against 5.6 ms).
+NUM_THREADS = 1
 
 
 def load(path, state):
@@ -57,7 +58,7 @@ def train(config, run, progress=True):
                            variable_source=learner, adder=adder, warmup_steps=warmup,
                            seed=config.seed)
       actor.update()
-      return sac.OffPolicyAgent(actor, learner, on_update)
+      return agent_lib.Agent(actor, learner, on_update=on_update)
 
     return training.run_loop(
         config, run, environment, learner, make_agent, description,
