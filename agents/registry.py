@@ -28,6 +28,7 @@ _MODULES = (
     'agents.methods.selector',
     'agents.methods.steer',
     'agents.methods.block_alternate',
+    'agents.methods.block_alternate_to',
     'agents.methods.sac',
     'agents.methods.distill',
 )

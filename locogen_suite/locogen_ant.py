@@ -11,8 +11,11 @@ commanded heading (walk tasks) or the vector to the goal (goto), both in the tor
 """
 
 import collections
+import collections.abc
 import importlib.resources
 import math
+import os
+import zipfile
 
 from dm_control import mujoco
 from dm_control.rl import control
@@ -50,6 +53,11 @@ _INIT_HEIGHT = 0.75  # High enough that no leg pose touches the floor.
 _NUM_JOINTS = 8
 _FREEJOINT_QPOS = 7
 _FREEJOINT_QVEL = 6
+
+# Walk episodes given a pool of start states (see `Walk`) start from one with this probability,
+# so that half of them still start from rest, as the primitives were trained.
+_START_PROBABILITY = 0.5
+_QUATERNION_TOLERANCE = 1e-6  # MuJoCo keeps the free joint's quaternion normalised to rounding.
 
 # The fixed-heading walk tasks and the world heading (radians) each walks along.
 HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': np.pi, 'walk_pos_y': np.pi / 2,
@@ -149,9 +157,14 @@ def _environment(task, goal, time_limit, environment_kwargs):
 
 @SUITE.add('benchmarking')
 def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, random=None,
-         environment_kwargs=None):
-  """Returns the Walk task: walk along `heading` (radians), drawn per episode if None."""
-  task = Walk(heading=heading, target_speed=target_speed, random=random)
+         environment_kwargs=None, start_states=None, start_probability=_START_PROBABILITY):
+  """Returns the Walk task: walk along `heading` (radians), drawn per episode if None.
+
+  With `start_states` (a pool of recorded states: see `Walk`), each episode starts from one of
+  them with `start_probability`. The four fixed-heading tasks take the same arguments.
+  """
+  task = Walk(heading=heading, target_speed=target_speed, random=random,
+              start_states=start_states, start_probability=start_probability)
   return _environment(task, False, time_limit, environment_kwargs)
 
 
@@ -445,9 +458,97 @@ class _AntTask(base.Task):
   def command(self, physics):
     raise NotImplementedError
 
+  def rollout_observation(self, qpos, qvel, goal=None):
+    """`get_observation` for batches of states, such as a planner's rollouts.
+
+    Args:
+      qpos: [..., nq] joint positions; the torso's pose is the free joint's (its first 7).
+      qvel: [..., nv] joint velocities, with the same leading dimensions.
+      goal: [..., 2] goal (x, y), for tasks with one (rollouts do not carry the mocap goal).
+
+    Returns:
+      An OrderedDict of [..., size] arrays, equal (to rounding) to `get_observation` of a physics
+      in each state. The two velocity sensors sit at the torso's origin, in its frame, so they are
+      the free joint's velocities in that frame; they are read from qvel, not from the
+      rollout's sensordata, which MuJoCo records before each step's integration.
+    """
+    orientation = rollout_orientation(qpos)
+    rotation = orientation.reshape(*orientation.shape[:-1], 3, 3)
+    obs = collections.OrderedDict()
+    obs['joint_angles'] = qpos[..., _FREEJOINT_QPOS:]
+    obs['joint_velocities'] = qvel[..., _FREEJOINT_QVEL:]
+    obs['torso_height'] = qpos[..., 2:3]
+    obs['torso_orientation'] = orientation
+    # A free joint's linear velocity is in the world frame, its angular velocity in the body's.
+    obs['torso_velocity'] = np.einsum('...ji,...j->...i', rotation, qvel[..., :3])
+    obs['torso_angular_velocity'] = qvel[..., 3:6]
+    obs['command'] = self.rollout_command(qpos, orientation, goal)
+    return obs
+
+  def rollout_command(self, qpos, orientation, goal):
+    raise NotImplementedError
+
   def command_velocity(self, physics):
     """Returns the torso's horizontal speed along the command and across it (m/s)."""
     raise NotImplementedError
+
+
+def load_start_states(source):
+  """Returns a pool of start states for `Walk`: read-only float64 (qpos [N, 15], qvel [N, 14]).
+
+  Args:
+    source: A .npz file (a path) holding arrays `qpos` and `qvel`, as agents/start_states.py
+      writes it, read without unpickling anything; a mapping with those two arrays; or one
+      [N, 29] array of each state's qpos and qvel side by side.
+
+  Raises:
+    ValueError: If the file cannot be read as such, or the states are not N >= 1 real, finite
+      states of this Ant (15 positions with a unit quaternion, 14 velocities).
+  """
+  nq, nv = _FREEJOINT_QPOS + _NUM_JOINTS, _FREEJOINT_QVEL + _NUM_JOINTS
+  where = 'start_states'
+  if isinstance(source, (str, bytes, os.PathLike)):
+    where = f'start_states file {os.fsdecode(source)!r}'
+    try:
+      loaded = np.load(source, allow_pickle=False)
+      if isinstance(loaded, collections.abc.Mapping):  # A .npz; a .npy is one array.
+        with loaded:
+          loaded = {key: loaded[key] for key in ('qpos', 'qvel') if key in loaded}
+      source = loaded
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+      raise ValueError(f'{where} cannot be read as a .npz of arrays (it is never unpickled): '
+                       f'{e}') from e
+  if isinstance(source, collections.abc.Mapping):
+    missing = [key for key in ('qpos', 'qvel') if key not in source]
+    if missing:
+      raise ValueError(f'{where} lacks {missing}: it must hold arrays qpos [N, {nq}] and qvel '
+                       f'[N, {nv}].')
+    qpos, qvel = np.asarray(source['qpos']), np.asarray(source['qvel'])
+  else:
+    states = np.asarray(source)
+    if states.ndim != 2 or states.shape[1] != nq + nv:
+      raise ValueError(f'{where} must be [N, {nq + nv}] (qpos and qvel side by side), got shape '
+                       f'{states.shape}.')
+    qpos, qvel = states[:, :nq], states[:, nq:]
+  for name, array, size in (('qpos', qpos, nq), ('qvel', qvel, nv)):
+    if array.dtype.kind not in 'iuf':
+      raise ValueError(f'{where}: {name} must hold real numbers, got dtype {array.dtype}.')
+    if array.ndim != 2 or array.shape[1] != size or not len(array):
+      raise ValueError(f'{where}: {name} must be [N, {size}] with N >= 1 (this Ant has nq={nq}, '
+                       f'nv={nv}), got shape {array.shape}.')
+    if not np.all(np.isfinite(array)):
+      raise ValueError(f'{where}: {name} holds NaN or inf.')
+  if len(qpos) != len(qvel):
+    raise ValueError(f'{where}: qpos has {len(qpos)} states and qvel {len(qvel)}.')
+  norms = np.linalg.norm(qpos[:, 3:7], axis=1)
+  worst = int(np.argmax(abs(norms - 1)))
+  if abs(norms[worst] - 1) > _QUATERNION_TOLERANCE:
+    raise ValueError(f'{where}: the torso quaternion qpos[:, 3:7] must have unit norm; state '
+                     f'{worst} has norm {norms[worst]:.6g}.')
+  pool = np.array(qpos, np.float64), np.array(qvel, np.float64)
+  for array in pool:
+    array.flags.writeable = False  # Shared by every episode: set into physics, never changed.
+  return pool
 
 
 class Walk(_AntTask):
@@ -458,16 +559,36 @@ class Walk(_AntTask):
     move:     speed along the heading, linear from 0 at 0 m/s to 1 at `target_speed` and above;
     straight: 1 with no sideways velocity, gaussian down to 0.1 at 1 m/s of drift.
   Standing upright without moving earns 0.2; walking straight at the target speed earns 1.
+
+  Episodes start from the rest-like pose of every Ant task, or, given a pool of `start_states`
+  (such as agents/start_states.py records from the primitives at speed), from a state drawn
+  uniformly from the pool with `start_probability`. That state is set exactly as recorded (qpos
+  and qvel): torso position, world yaw, joint angles and every velocity. It is not re-yawed on
+  purpose. A primitive reads the torso's world orientation and no command, so it meets a state of
+  primitive i in exactly that world pose when it takes over from i; turned to another yaw, the
+  state would walk along a heading that no primitive walks along. `start_index` says which state
+  an episode started from (None: from rest).
   """
 
-  def __init__(self, heading=None, target_speed=_WALK_SPEED, random=None):
+  def __init__(self, heading=None, target_speed=_WALK_SPEED, random=None, *, start_states=None,
+               start_probability=_START_PROBABILITY):
     """Initializes a Walk task.
 
     Args:
       heading: World heading in radians (0 is +x, pi/2 is +y); None draws one per episode.
       target_speed: Speed in m/s above which the move term is 1.
       random: Optional seed or `numpy.random.RandomState`.
+      start_states: Optional pool of start states: a .npz file (path) or anything else that
+        `load_start_states` reads. None: every episode starts from rest.
+      start_probability: Chance in [0, 1] that an episode starts from the pool.
     """
+    _check_finite('start_probability', start_probability)
+    if np.ndim(start_probability) != 0 or not 0 <= start_probability <= 1:
+      raise ValueError(f'start_probability must be a number in [0, 1], got '
+                       f'{start_probability!r}.')
+    self._start_states = None if start_states is None else load_start_states(start_states)
+    self._start_probability = float(start_probability)
+    self.start_index = None
     if heading is not None:
       _check_finite('heading', heading)
     _check_finite('target_speed', target_speed)
@@ -494,13 +615,28 @@ class Walk(_AntTask):
     self._cos, self._sin = math.cos(self.heading), math.sin(self.heading)
 
   def initialize_episode(self, physics):
+    """Draws the heading (unless fixed), then starts from the pool or from rest."""
     if self._fixed_heading is None:
       self._set_heading(self.random.uniform(-np.pi, np.pi))
-    super().initialize_episode(physics)
+    self.start_index = None
+    # Without a pool nothing more is drawn, so every seed gives the episodes it always gave.
+    if self._start_states is not None and self.random.uniform() < self._start_probability:
+      qpos, qvel = self._start_states
+      self.start_index = int(self.random.randint(len(qpos)))
+      physics.data.qpos[:] = qpos[self.start_index]
+      physics.data.qvel[:] = qvel[self.start_index]
+      base.Task.initialize_episode(self, physics)  # Not _AntTask's: that draws the rest pose.
+    else:
+      super().initialize_episode(physics)
 
   def command(self, physics):
     """The unit vector of the heading, in the torso's yaw frame."""
     return physics.egocentric((self._cos, self._sin))
+
+  def rollout_command(self, qpos, orientation, goal):
+    del qpos, goal
+    return to_yaw_frame(orientation, np.broadcast_to((self._cos, self._sin),
+                                                     orientation.shape[:-1] + (2,)))
 
   def command_velocity(self, physics):
     return physics.velocity_along(self._cos, self._sin)
@@ -600,6 +736,11 @@ class Goto(_AntTask):
     """The vector from the torso to the goal, in the torso's yaw frame."""
     return physics.egocentric(physics.goal_vector())
 
+  def rollout_command(self, qpos, orientation, goal):
+    if goal is None:
+      raise ValueError('Goto observations need the goal.')
+    return to_yaw_frame(orientation, np.asarray(goal, np.float64) - qpos[..., :2])
+
   def command_velocity(self, physics):
     """Speed towards the goal, and across that direction."""
     x, y = physics.goal_vector()
@@ -656,6 +797,17 @@ def rollout_upright(qpos):
   """
   w, x, y, z = (qpos[..., 3 + i] for i in range(4))
   return (w * w - x * x - y * y + z * z) / (w * w + x * x + y * y + z * z)
+
+
+def rollout_orientation(qpos):
+  """`Physics.torso_orientation` for batches of qpos [..., nq]: the rotation matrix of the free
+  joint's normalised quaternion (w, x, y, z), flattened row-major, as MuJoCo forms xmat."""
+  quaternion = qpos[..., 3:7] / np.linalg.norm(qpos[..., 3:7], axis=-1, keepdims=True)
+  w, x, y, z = (quaternion[..., i] for i in range(4))
+  return np.stack([
+      1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+      2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+      2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)
 
 
 def rollout_fallen(qpos):

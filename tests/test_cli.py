@@ -215,6 +215,13 @@ def test_compare_names_missing_policies_and_methods_in_one_line(tmp_path):
   result = _python(_COMPARE, '--methods=oracle')
   assert result.returncode != 0 and 'valid methods' in result.stderr
   assert 'Traceback' not in result.stderr
+  result = _python(_COMPARE, '--methods=mpc', '--mpc=horizon=-1')
+  assert result.returncode != 0 and '--mpc: horizon must be positive' in result.stderr
+  result = _python(_COMPARE, '--methods=mpc', '--planner_episodes=0')
+  assert result.returncode != 0 and '--planner_episodes is 0' in result.stderr
+  result = _python(_COMPARE, f'--pretrained={tmp_path}', '--planner_episodes=0')
+  assert result.returncode != 0 and 'no policy files' in result.stderr
+  assert 'Traceback' not in result.stderr
 
 
 def test_steer_agent_writes_a_controller_that_evaluate_runs(tmp_path):

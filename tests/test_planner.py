@@ -56,6 +56,27 @@ def test_rollout_reward_equals_get_reward(task, kwargs):
   assert 0 < np.mean(fallen) < 1
 
 
+@pytest.mark.parametrize('task,kwargs', [
+    ('walk', {'heading': 0.7}), ('walk_neg_y', {}), ('goto', {})])
+def test_rollout_observation_equals_get_observation(task, kwargs):
+  env = locogen_suite.load('locogen_ant', task, task_kwargs=dict(kwargs, random=0))
+  env.reset()
+  rng = np.random.default_rng(2)
+  qpos, qvel, goals, expected = [], [], [], []
+  for physics in _random_states(env, rng, 60):
+    qpos.append(physics.data.qpos.copy())
+    qvel.append(physics.data.qvel.copy())
+    goals.append(physics.goal_position() if env.task.COMMAND == 'goal' else None)
+    expected.append(env.task.get_observation(physics))
+  goal = np.reshape(goals, (6, 10, 2)) if env.task.COMMAND == 'goal' else None
+  actual = env.task.rollout_observation(np.reshape(qpos, (6, 10, -1)),
+                                        np.reshape(qvel, (6, 10, -1)), goal)
+  assert list(actual) == list(expected[0])
+  for key in actual:
+    np.testing.assert_allclose(actual[key].reshape(60, -1), [e[key] for e in expected],
+                               rtol=0, atol=1e-9, err_msg=key)
+
+
 def test_batch_tolerance_equals_scalar():
   from locogen_suite import rewards  # pylint: disable=g-import-not-at-top
   x = np.linspace(-4, 4, 161)
@@ -179,6 +200,62 @@ def test_proposal_is_one_sample():
     np.testing.assert_allclose(planner._controls[1], 0.7)  # pylint: disable=protected-access
   finally:
     planner.close()
+
+
+def _joint_prior(observations):
+  """A stand-in network: a fixed function of the observation, batched."""
+  return np.tanh(observations['joint_angles'] - 0.3 * observations['command'][:, :1])
+
+
+@pytest.mark.parametrize('task', ['walk_pos_y', 'goto'])
+def test_prior_cost_scores_the_states_each_control_starts_from(task):
+  env = locogen_suite.load('locogen_ant', task, task_kwargs={'random': 3})
+  env.reset()
+  planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(),
+                                planner_lib.make_config(**_FAST, prior_cost=1.0),
+                                prior=_joint_prior)
+  try:
+    rng = np.random.default_rng(0)
+    controls = rng.uniform(-1, 1, (2, planner.steps, 8))
+    goal = env.physics.goal_position() if task == 'goto' else None
+    states, sensordata = planner.simulate(env.physics, controls)
+    full = np.repeat(states, planner.substeps, axis=1)  # Only the scored steps are read.
+    with_prior = planner.costs(full, np.repeat(sensordata, planner.substeps, axis=1), controls,
+                               goal)
+    planner.config.prior_cost = 0.0
+    without = planner.costs(full, np.repeat(sensordata, planner.substeps, axis=1), controls, goal)
+    # The same distance, stepping the environment itself through the first sample's controls.
+    expected = 0.0
+    copy = locogen_suite.load('locogen_ant', task, task_kwargs={'random': 3})
+    timestep = copy.reset()
+    for control in controls[0]:
+      prior = _joint_prior({k: v[None] for k, v in timestep.observation.items()})[0]
+      expected += np.square(control - prior).sum()
+      timestep = copy.step(control)
+    np.testing.assert_allclose(with_prior[0] - without[0], expected, rtol=1e-9)
+  finally:
+    planner.close()
+
+
+def test_prior_cost_pulls_the_plan_towards_the_prior():
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x', task_kwargs={'random': 0})
+  env.reset()
+  target = np.full(8, 0.5)
+  gaps = []
+  for prior_cost in (0.0, 10.0):
+    planner = planner_lib.Planner(
+        env.physics, env.task, env.control_timestep(),
+        planner_lib.make_config(**dict(_FAST, num_samples=64), prior_cost=prior_cost,
+                                iterations=8),
+        prior=lambda observations: np.broadcast_to(target, (len(observations['command']), 8)))
+    try:
+      gaps.append(np.abs(planner.plan(env.physics) - target).mean())
+    finally:
+      planner.close()
+  assert gaps[1] < 0.5 * gaps[0], gaps
+  with pytest.raises(ValueError, match='prior'):
+    planner_lib.Planner(env.physics, env.task, env.control_timestep(),
+                        planner_lib.make_config(prior_cost=1.0))
 
 
 def test_mpc_policy_plans_without_stepping_the_env():

@@ -71,8 +71,9 @@ def test_a_new_method_runs_through_run_evaluate_and_compare(tmp_path):
   pretrained.mkdir()
   shutil.copy(workdir / 'policy.pt', pretrained / 'goto_toy.pt')
   out = tmp_path / 'out'
+  # --planner_episodes=0: the planner, which needs no file, is not what this test is about.
   compared = _python('compare.py', f'--pretrained={pretrained}', '--episodes=1', f'--out={out}',
-                     '--video=false', '--workers=1', env=env)
+                     '--video=false', '--workers=1', '--planner_episodes=0', env=env)
   assert compared.returncode == 0, compared.stderr
   results = json.loads((out / 'compare.json').read_text())['results']
   assert list(results) == ['toy']

@@ -12,6 +12,7 @@ from agents import evaluate
 from agents import files
 from agents import policies
 from agents import primitives
+from agents.comparison import controllers
 from agents.comparison import protocols
 import locogen_suite
 
@@ -20,18 +21,23 @@ GOTO_ROWS = tuple(p.name for p in protocols.PROTOCOLS if p.goto_rows)
 
 
 def load(policy_path):
-  import torch  # pylint: disable=g-import-not-at-top
-  torch.set_num_threads(1)  # Small networks: extra threads only contend with the other workers.
-  return policies.load_policy(policy_path)
+  return controllers.FileController(policy_path).load()
+
+
+def as_controller(source):
+  """A FileController for a path; controllers pass through."""
+  return controllers.FileController(source) if isinstance(source, str) else source
 
 
 def _goto(domain, kwargs):
   return locogen_suite.load(domain, 'goto', task_kwargs=kwargs)
 
 
-def run_row(policy_path, row, episodes, seed, domain='locogen_ant'):
-  """Runs one controller on one protocol; returns (summary metrics, per-episode records)."""
-  policy = load(policy_path)
+def run_row(controller, row, episodes, seed, domain='locogen_ant'):
+  """Runs one controller (a policy path or a `controllers` object) on one protocol; returns
+  (summary metrics, per-episode records)."""
+  controller = as_controller(controller)
+  loaded = controller.load()
   protocol = protocols.get(row)
   probe = _goto(domain, {})
   radius, timestep = probe.task.goal_radius, probe.control_timestep()
@@ -43,7 +49,12 @@ def run_row(policy_path, row, episodes, seed, domain='locogen_ant'):
     key = repr(sorted(kwargs.items()))
     if key not in envs:
       envs[key] = _goto(domain, dict(kwargs, random=seed + len(envs)))
-    result = evaluate.run_episode(policy, envs[key], before_step=before_step)
+    policy = controller.policy_for(envs[key], loaded)
+    try:
+      result = evaluate.run_episode(policy, envs[key], before_step=before_step)
+    finally:
+      if policy is not loaded and hasattr(policy, 'close'):
+        policy.close()  # A planner's rollout threads.
     result['label'] = label
     if protocol.jumps:  # Time to reach and efficiency of the last leg, after the last jump.
       last = int(round(protocol.jumps[-1] / timestep))
@@ -91,8 +102,8 @@ def _heading_metrics(records, headings):
 
 def job(args):
   """One (method, row) job for a process pool."""
-  method, path, row, episodes, seed, domain = args
-  metrics, records = run_row(path, row, episodes, seed, domain)
+  method, controller, row, episodes, seed, domain = args
+  metrics, records = run_row(controller, row, episodes, seed, domain)
   return method, row, metrics, records
 
 
@@ -108,14 +119,32 @@ def _goto_timesteps(domain, count=200):
   return [t._replace(step_type=dm_env.StepType.MID) for t in timesteps]
 
 
-def runtime_cost(policy_path, calls=2000, domain='locogen_ant'):
-  """Mean wall time (microseconds) of one `policy(time_step)` call on goto observations."""
-  policy = load(policy_path)
+def runtime_cost(controller, calls=2000, domain='locogen_ant'):
+  """Mean wall time (microseconds) of one `policy(time_step)` call on goto observations.
+
+  A network is timed on recorded time steps. A planner plans from its environment's physics, so
+  it is timed over the first `calls // 20` steps of a goto episode it drives itself.
+  """
+  controller = as_controller(controller)
+  if isinstance(controller, controllers.PlannerController):
+    return _planner_cost(controller, max(1, calls // 20), domain)
+  policy = controller.load()
   timesteps = _goto_timesteps(domain)
   start = time.perf_counter()
   for i in range(calls):
     policy(timesteps[i % len(timesteps)])
   return 1e6 * (time.perf_counter() - start) / calls
+
+
+def _planner_cost(controller, steps, domain):
+  env = _goto(domain, {'random': 0})
+  policy = controller.policy_for(env)
+  timestep = env.reset()
+  for _ in range(steps):
+    timestep = env.step(policy(timestep))
+  policy.close()
+  env.close()
+  return 1e6 * policy.policy_seconds / policy.steps
 
 
 def stacking_costs(primitive_paths, calls=2000, domain='locogen_ant'):
@@ -165,22 +194,22 @@ class ResultStore:
   """One JSON per controller in OUT/methods/, to keep beside its policy file, and the records
   that `--reuse` and the plots need, valid for one policy file (by SHA-256), seed and count."""
 
-  def __init__(self, out, seed, episodes):
+  def __init__(self, out, seed):
     self._folder = os.path.join(out, 'methods')
-    self._seed, self._episodes = seed, episodes
+    self._seed = seed
 
   def path(self, method, suffix='.json'):
     return os.path.join(self._folder, method + suffix)
 
-  def save(self, method, policy_path, digest, rows, records, cost=None):
+  def save(self, method, policy_path, digest, episodes, rows, records, cost=None):
     summary = {'method': method, 'policy': policy_path, 'policy_sha256': digest,
-               'seed': self._seed, 'episodes_per_row': self._episodes, 'rows': rows,
+               'seed': self._seed, 'episodes_per_row': episodes, 'rows': rows,
                'cost_us_per_step': cost}
     files.write_text(self.path(method, '.records.json'),
                      json.dumps(dict(summary, plot_records=_plot_records(records))) + '\n')
     files.write_text(self.path(method), json.dumps(summary, indent=2) + '\n')
 
-  def saved(self, method, digest):
+  def saved(self, method, digest, episodes):
     """The saved results of `method` if they are for this policy file, seed and episode count."""
     try:
       with open(self.path(method, '.records.json')) as f:
@@ -188,7 +217,7 @@ class ResultStore:
     except (OSError, ValueError):
       return None
     same = (saved.get('policy_sha256') == digest and saved.get('seed') == self._seed and
-            saved.get('episodes_per_row') == self._episodes and
+            saved.get('episodes_per_row') == episodes and
             set(saved['rows']) == set(protocols.ROWS))
     return saved if same else None
 

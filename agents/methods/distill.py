@@ -53,6 +53,12 @@ class DistillConfig:
   # half the samples of the planner's default to keep labels cheap.
   num_samples: int = 64
   horizon: float = 0.8
+  # Feed the network its previous action (see the module docstring). Off, it sees the
+  # observation alone, which the coupling below needs.
+  previous_action: bool = True
+  # lambda of the planner's coupling cost lambda * ||a - pi(s)||^2 to the network (Mordatch et
+  # al.), from iteration 1 on; 0: the plain DAgger above.
+  prior_cost: float = 0.0
   regression_epochs: int = 30
   regression_batch_size: int = 256
   regression_learning_rate: float = 1e-3
@@ -64,6 +70,11 @@ class DistillConfig:
                        'non-negative.')
     if not 0 <= self.beta <= 1:
       raise ValueError(f'beta must be in [0, 1], got {self.beta!r}.')
+    if self.prior_cost < 0:
+      raise ValueError(f'prior_cost must be non-negative, got {self.prior_cost!r}.')
+    if self.prior_cost and self.previous_action:
+      raise ValueError('prior_cost needs previous_action=False: the planner scores the '
+                       "network's actions on its rollouts' observations alone.")
 
 
 def _run_student(policy, domain, task, episodes, seed):
@@ -87,12 +98,20 @@ def train(config, run, progress=True):
   env = locogen_suite.load(config.domain, config.task,
                            task_kwargs=dict(config.task_kwargs, random=config.seed))
   facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
-  spec = dict(env.observation_spec(), **{policies.PREVIOUS_ACTION: env.action_spec()})
+  spec = dict(env.observation_spec())
+  if settings.previous_action:
+    spec[policies.PREVIOUS_ACTION] = env.action_spec()
   keys = environments.observation_keys(facts, spec)
   network = training.network_config(config, spec, env.action_spec().shape[0], keys)
   student = networks.GaussianPolicy(network).eval()
-  expert = planner_lib.mpc_policy(env, num_samples=settings.num_samples,
-                                  horizon=settings.horizon, replan_every=1, seed=config.seed)
+  acting = policies.PolicyFunction(student, {})
+
+  def make_expert(iteration):
+    coupled = settings.prior_cost if iteration else 0.0  # Iteration 0's network is untrained.
+    return planner_lib.mpc_policy(env, num_samples=settings.num_samples,
+                                  horizon=settings.horizon, replan_every=1,
+                                  seed=config.seed + iteration, prior_cost=coupled,
+                                  prior=acting.actions if coupled else None)
   # Like --num_steps elsewhere, `iterations` may grow on --resume: a run can be extended.
   description = {'task': config.task, 'domain': config.domain, 'agent': NAME,
                  'network': network.to_dict(),
@@ -123,17 +142,22 @@ def train(config, run, progress=True):
   total = settings.iterations * settings.labels_per_iteration
   bar = loggers.ProgressBar(total, labels) if progress else None
   log = run.logger(LOG)
-  acting = policies.PolicyFunction(student, {})
   zero = np.zeros(network.action_dim)
+  expert = None
   try:
     while iteration < settings.iterations:
       beta = settings.beta ** iteration
+      if expert is not None:
+        expert.close()
+      expert = make_expert(iteration)
       timestep, previous = env.reset(), zero
       while labels < (iteration + 1) * settings.labels_per_iteration:
         if timestep.last():
           timestep, previous = env.reset(), zero
         label = expert(timestep)
-        observation = dict(timestep.observation, **{policies.PREVIOUS_ACTION: previous})
+        observation = dict(timestep.observation)
+        if settings.previous_action:
+          observation[policies.PREVIOUS_ACTION] = previous
         inputs.append(observations.flatten(observation, keys)[None])
         targets.append(label.astype(np.float32)[None])
         previous = label if random.uniform() < beta else acting.actions(observation)
@@ -149,8 +173,9 @@ def train(config, run, progress=True):
                                 settings.regression_learning_rate, seed=config.seed + iteration)
       iteration += 1
       alone = acting if radius is None else policies.StopAtGoal(acting, radius)
-      success, falls = _run_student(policies.PreviousAction(alone, network.action_dim),
-                                    config.domain, 'goto', settings.eval_episodes,
+      if settings.previous_action:
+        alone = policies.PreviousAction(alone, network.action_dim)
+      success, falls = _run_student(alone, config.domain, 'goto', settings.eval_episodes,
                                     seed=config.seed + 1000)
       row = {'iteration': iteration, 'beta': beta, 'labels': labels,
              'wall_seconds': time.time() - started, 'regression_loss': loss,
@@ -165,7 +190,8 @@ def train(config, run, progress=True):
     checkpointer.maybe_save(force=True)
     policies.save_policy(run.policy_path, student, metadata, stop_at_goal=radius)
     log.close()
-    expert.close()
+    if expert is not None:
+      expert.close()
     env.close()
     if bar is not None:
       bar.close()

@@ -18,6 +18,7 @@ one that needs no training, in the manner of MJPC's predictive sampling:
 
 cost = -return + fall_cost * fell + control_cost * sum_t mean_u a_tu^2
        + upright_cost * sum_t (1 - upright_t) + distance_cost * sum_t d_t
+       + prior_cost * sum_t ||a_t - prior(s_t)||^2
   return:   the task's reward summed over the horizon's control steps. A fall ends it, as it ends
             the episode: the step that falls still earns its reward, later steps do not.
   fell:     1 if the torso's z-axis went below the horizon (or below `fall_upright`), or the
@@ -28,6 +29,10 @@ cost = -return + fall_cost * fell + control_cost * sum_t mean_u a_tu^2
             torso level is what stopped the falls at speed.
   d_t:      goto only, the distance (m) to the goal. The goto reward is flat inside the goal
             radius, so without it the planner parks at the radius' edge.
+  prior:    optional, a network policy's action in the state s_t each control starts from
+            (Mordatch et al.'s coupling, Algorithm 1's lambda * ||a_pi - a_i||^2): it keeps the
+            plans near what the network does, so that the network can learn them. It is
+            evaluated on every sample's states at once, through `task.rollout_observation`.
 
 The defaults were chosen by measurement on 2 shared cores (wall times there are noisy):
   - 128 samples, 0.8 s horizon, 6 linear knots, replanning every 2nd step: 102k physics steps per
@@ -86,6 +91,9 @@ class PlannerConfig:
   # Per control step, times 1 - the torso's upright (0 when level). The reward ignores tilts
   # under 30 degrees; this keeps the torso level, which is what avoids falls at speed.
   upright_cost: float = 0.5
+  # Per control step, times the squared distance (summed over the controls) between the plan's
+  # control and the prior network's action in the same state; 0 without a prior.
+  prior_cost: float = 0.0
   temperature: float = 0.02  # MPPI: in cost units; smaller weights the best samples more.
   elite_fraction: float = 0.1  # CEM: the fraction of samples the mean and std are refitted to.
   min_noise: float = 0.3  # CEM: the floor of its adapted std.
@@ -105,7 +113,7 @@ class PlannerConfig:
       if not getattr(self, name) > 0:
         raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}.')
     for name in ('noise', 'fall_cost', 'control_cost', 'distance_cost', 'upright_cost',
-                 'min_noise', 'nthread'):
+                 'prior_cost', 'min_noise', 'nthread'):
       if getattr(self, name) < 0:
         raise ValueError(f'{name} must be non-negative, got {getattr(self, name)!r}.')
 
@@ -206,7 +214,7 @@ class Planner:
   steps, and `advance(n)` shifts the nominal plan once n of them have been applied.
   """
 
-  def __init__(self, physics, task, control_timestep, config=None, proposal=None):
+  def __init__(self, physics, task, control_timestep, config=None, proposal=None, prior=None):
     """Builds the planner.
 
     Args:
@@ -218,9 +226,14 @@ class Planner:
         Its closed-loop rollout, run on a copy of the physics, is one sample, so a network's
         behaviour is always among the candidates and the planner only ever improves on it.
         It costs one call (and one physics step) per control step of the horizon, per plan.
+      prior: Optional `prior(observations) -> actions` over a dict of batched observations
+        [M, size] (such as `PolicyFunction.actions`), for the `prior_cost` term. It must need no
+        input but the task's observations.
     """
     self.config = config = config or PlannerConfig()
-    self._task, self._proposal = task, proposal
+    self._task, self._proposal, self._prior = task, proposal, prior
+    if config.prior_cost and prior is None:
+      raise ValueError('prior_cost needs a prior: the network whose actions the plans stay near.')
     self._model = model = physics.model.ptr
     timestep = model.opt.timestep
     self.substeps = round(control_timestep / timestep)
@@ -274,7 +287,8 @@ class Planner:
     self._closer = weakref.finalize(self, self._pool.close)
     self._scratch = physics.copy(share_model=True) if proposal is not None else None
     self._rng = np.random.default_rng(config.seed)
-    self.timings = {'rollout': 0.0, 'cost': 0.0, 'sampling': 0.0, 'proposal': 0.0}
+    self.timings = {'rollout': 0.0, 'cost': 0.0, 'sampling': 0.0, 'proposal': 0.0,
+                    'prior': 0.0}
     self.plans = 0
     self.last_costs = None
     self.reset()
@@ -414,7 +428,25 @@ class Planner:
     if goal is not None and config.distance_cost:
       distance = np.hypot(goal[0] - qpos[..., 0], goal[1] - qpos[..., 1])
       costs += config.distance_cost * distance.sum(1)
+    if config.prior_cost and self._prior is not None:
+      costs += config.prior_cost * self._prior_distance(scored, controls, goal)
     return costs
+
+  def _prior_distance(self, scored, controls, goal):
+    """sum_t ||a_t - prior(s_t)||^2 per rollout, where s_t is the state control t starts from:
+    the captured state for the first, the end of the step before for the rest."""
+    start = time.perf_counter()
+    count, steps = controls.shape[:2]
+    before = np.empty((count, steps, scored.shape[-1]))
+    before[:, 0] = self._state
+    before[:, 1:] = scored[:, :-1]
+    observation = self._task.rollout_observation(before[..., self._qpos], before[..., self._qvel],
+                                                 goal)
+    flat = {key: value.reshape(count * steps, -1) for key, value in observation.items()}
+    actions = np.asarray(self._prior(flat), np.float64).reshape(controls.shape)
+    distance = np.square(controls - actions).sum((1, 2))
+    self.timings['prior'] += time.perf_counter() - start
+    return distance
 
   def _propose(self, physics):
     """The proposal's closed-loop controls [steps, nu] from physics' state, run on a copy."""
@@ -441,10 +473,12 @@ class MPCPolicy:
   summary is printed to stderr every `report_every` wall seconds and at `close()`.
   """
 
-  def __init__(self, env, config=None, proposal=None, verbose=False, report_every=10.0):
+  def __init__(self, env, config=None, proposal=None, verbose=False, report_every=10.0,
+               prior=None):
     self._env = env
     self.config = config or PlannerConfig()
-    self.planner = Planner(env.physics, env.task, env.control_timestep(), self.config, proposal)
+    self.planner = Planner(env.physics, env.task, env.control_timestep(), self.config, proposal,
+                           prior)
     self._has_goal = getattr(env.task, 'COMMAND', None) == 'goal'
     self._verbose, self._report_every = verbose, report_every
     self._plan, self._index = None, 0
@@ -513,7 +547,9 @@ class MPCPolicy:
             f'{stats["ms_per_plan"]:.1f} ms, of which rollouts {stats["ms_rollout_per_plan"]:.1f}, '
             f'cost {stats["ms_cost_per_plan"]:.2f}, sampling {stats["ms_sampling_per_plan"]:.2f}'
             + (f', proposal {stats["ms_proposal_per_plan"]:.1f}'
-               if self.planner.timings['proposal'] else ''))
+               if self.planner.timings['proposal'] else '')
+            + (f', prior {stats["ms_prior_per_plan"]:.1f}'
+               if self.planner.timings['prior'] else ''))
 
   def close(self):
     """Prints the summary (when verbose) and stops the rollout threads."""
@@ -528,15 +564,17 @@ class MPCPolicy:
     self.close()
 
 
-def mpc_policy(env, preset=None, proposal=None, verbose=False, report_every=10.0, **options):
+def mpc_policy(env, preset=None, proposal=None, verbose=False, report_every=10.0, prior=None,
+               **options):
   """Returns an MPCPolicy for `env`: `policy(time_step) -> action`.
 
   Args:
     env: A locogen environment; the policy plans from `env.physics` and its task's reward.
     preset: A name in PRESETS; None is 'default'.
     proposal: Optional `proposal(observation) -> action` whose rollout is one sample each plan.
+    prior: Optional batched `prior(observations) -> actions` for the `prior_cost` term.
     verbose: Print the real-time factor every `report_every` seconds and at `close()`.
     report_every: Wall seconds between summaries.
     **options: PlannerConfig fields, overriding the preset.
   """
-  return MPCPolicy(env, make_config(preset, **options), proposal, verbose, report_every)
+  return MPCPolicy(env, make_config(preset, **options), proposal, verbose, report_every, prior)

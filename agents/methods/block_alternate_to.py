@@ -1,0 +1,235 @@
+"""`block_alternate_to`: Algorithm 1 of the study, block-alternate training with a trajectory
+optimiser as each primitive's expert.
+
+  cycle 0:    for each primitive task i, the sampling planner walks along i's heading; every
+              visited state is labelled with its action a_i. Regress pi(s, command) onto them.
+  cycle k>0:  the same, but the planner's cost adds lambda * ||a - pi(s)||^2 (`prior_cost`,
+              Mordatch et al.'s coupling), and pi's own closed-loop rollout is one of its
+              samples (`propose`): each expert now plans near what pi does, so the experts agree
+              with each other and pi can fit them all. Regress pi onto every label so far
+              (DAgger's aggregate).
+
+The planner replaces Algorithm 1's per-task policies pi_i: its plans are the trajectory
+optimisation, and its actions the targets. With `student_probability`, pi itself takes that
+share of the steps, so the labels also cover the states its own mistakes lead to.
+
+After each cycle pi runs alone, on the eight compass headings (the four primitives' and the four
+between them) and on goto through `policies.StopAtGoal`. block_alternate_to.csv holds regression
+loss, speed and heading error at and between the primitive headings, and goto success, against
+labels and wall time. A checkpoint (the network, every label, the random state) is written after
+each primitive's labelling, so a kill loses at most one phase, and --resume goes on from there.
+"""
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import torch
+
+from agents import checkpointing
+from agents import environments
+from agents import evaluate
+from agents import loggers
+from agents import networks
+from agents import observations
+from agents import policies
+from agents import primitives
+from agents import training
+from agents.comparison import protocols
+from agents.learners import regression
+from agents.methods import planner as planner_lib
+import locogen_suite
+
+NAME = 'block_alternate_to'
+HELP = 'Algorithm 1 of the study: block-alternate training with the planner as each expert'
+TASKS = ('goto', 'walk')
+PRESET = {}
+POLICY_KINDS = {}
+CONTROLLERS = {'block_alternate_to': 'goto_block_alternate_to.pt'}
+LOG = 'block_alternate_to'
+_EVAL_HEADINGS = protocols.COMPASS  # The primitives' four headings and the four between.
+
+
+@dataclasses.dataclass
+class BlockAlternateTOConfig:
+  num_cycles: int = 6
+  labels_per_task: int = 1500  # Control steps the planner labels per primitive per cycle.
+  prior_cost: float = 0.1  # lambda; cycle 0 uses none, since pi is untrained.
+  student_probability: float = 0.0  # The share of steps pi takes instead of the planner.
+  # From cycle 1, pi's own closed-loop rollout is one of the planner's samples, so a plan is
+  # never worse than what pi would do, and where pi already does well, the label is its action.
+  propose: bool = True
+  # The labelling planner: replans every step (a label is the plan's first action).
+  num_samples: int = 64
+  horizon: float = 0.8
+  noise: float = 0.6
+  planner_method: str = 'sampling'
+  temperature: float = 0.02
+  regression_epochs: int = 30
+  regression_batch_size: int = 256
+  regression_learning_rate: float = 1e-3
+  general_hidden: tuple = (128, 128)
+  eval_seconds: float = 5.0  # Per heading.
+  eval_goto_episodes: int = 10
+
+  def validate(self):
+    if self.num_cycles < 1 or self.labels_per_task < 1:
+      raise ValueError('num_cycles and labels_per_task must be positive.')
+    if self.prior_cost < 0:
+      raise ValueError(f'prior_cost must be non-negative, got {self.prior_cost!r}.')
+    if not 0 <= self.student_probability <= 1:
+      raise ValueError('student_probability must be in [0, 1], got '
+                       f'{self.student_probability!r}.')
+    if self.eval_seconds <= 0 or self.eval_goto_episodes < 0:
+      raise ValueError('eval_seconds must be positive and eval_goto_episodes non-negative.')
+
+
+def heading_metrics(policy, domain, seconds, seed):
+  """pi alone along the compass headings: speed and error at and between the primitives'."""
+  own = [math.atan2(math.sin(h), math.cos(h)) for h in locogen_suite.HEADINGS.values()]
+  rows = {'at': [], 'between': []}
+  falls = 0
+  for heading in _EVAL_HEADINGS:
+    env = locogen_suite.load(domain, 'walk', task_kwargs={
+        'heading': float(heading), 'time_limit': seconds, 'random': seed})
+    result = evaluate.run_episode(policy, env)
+    env.close()
+    falls += result['fell']
+    at = min(abs(math.remainder(heading - o, 2 * math.pi)) for o in own) < 1e-6
+    rows['at' if at else 'between'].append(
+        (result['speed'], math.degrees(protocols.heading_error(result['path'], heading))))
+  metrics = {'heading_falls': falls / len(_EVAL_HEADINGS)}
+  for where, values in rows.items():
+    metrics[f'speed_{where}'] = float(np.mean([v[0] for v in values]))
+    metrics[f'error_deg_{where}'] = float(np.mean([v[1] for v in values]))
+  return metrics
+
+
+def goto_metrics(policy, domain, episodes, seed):
+  if not episodes:
+    return {}
+  env = locogen_suite.load(domain, 'goto', task_kwargs={'random': seed})
+  results = [evaluate.run_episode(policy, env) for _ in range(episodes)]
+  env.close()
+  return {'goto_success': float(np.mean([r['success'] for r in results])),
+          'goto_falls': float(np.mean([r['fell'] for r in results]))}
+
+
+def train(config, run, progress=True):
+  """Runs Algorithm 1; returns the general policy's path."""
+  settings = run.settings(BlockAlternateTOConfig())
+  settings.validate()
+  torch.set_num_threads(1)  # The planner's rollout threads get the cores.
+  tasks = list(primitives.PRIMITIVE_TASKS)
+  probe = locogen_suite.load(config.domain, tasks[0])
+  spec, action_size = probe.observation_spec(), probe.action_spec().shape[0]
+  probe.close()
+  keys = tuple(spec)  # Proprioception and the command: the egocentric heading.
+  general = networks.GaussianPolicy(networks.NetworkConfig(
+      obs_keys=keys, obs_dim=networks.observation_size(spec, keys), action_dim=action_size,
+      hidden=tuple(settings.general_hidden), activation='tanh')).eval()
+  acting = policies.PolicyFunction(general, {})
+  phases = [(cycle, task) for cycle in range(settings.num_cycles) for task in tasks]
+  description = {'agent': NAME, 'domain': config.domain, 'tasks': tasks,
+                 'settings': {k: list(v) if isinstance(v, tuple) else v
+                              for k, v in dataclasses.asdict(settings).items()}}
+  data = {task: ([], []) for task in tasks}
+  done, wall, labels = 0, 0.0, 0
+  state = run.restore(description)
+  if state is not None:
+    general.load_state_dict(state['general'])
+    done, wall, labels = int(state['phases_done']), state['wall_seconds'], int(state['labels'])
+    data.update({task: ([x.numpy()], [y.numpy()]) for task, (x, y) in state['data'].items()})
+  metadata = dict(training.policy_metadata(config, run), primitives=tasks,
+                  training_log=run.file(LOG + '.csv'))
+  radius = environments.task_facts(config.domain, 'goto').goal_radius
+  started = time.time() - wall
+
+  def save(phases_done):
+    stacked = {task: tuple(torch.from_numpy(np.concatenate(part)) for part in data[task])
+               for task in tasks if data[task][0]}
+    checkpointing.save({
+        'run': description, 'general': general.state_dict(), 'phases_done': phases_done,
+        'labels': labels, 'counter': {'steps': labels}, 'updates': phases_done,
+        'wall_seconds': time.time() - started, 'data': stacked},
+                       run.checkpoint_path)
+    # pi learned walk-along-command; on goto it must be told where to stop.
+    policies.save_policy(run.policy_path, general, metadata, stop_at_goal=radius)
+
+  bar = (loggers.ProgressBar(len(phases) * settings.labels_per_task, labels)
+         if progress else None)
+  log = run.logger(LOG)
+  try:
+    for index in range(done, len(phases)):
+      cycle, task = phases[index]
+      prior_cost = settings.prior_cost if cycle else 0.0
+      # Every phase seeds its own episodes and choices, so a resumed run is the uninterrupted
+      # one: nothing random outlives a phase.
+      random = np.random.RandomState([config.seed, index])
+      env = locogen_suite.load(config.domain, task, task_kwargs={'random': random})
+      expert = planner_lib.mpc_policy(
+          env, num_samples=settings.num_samples, horizon=settings.horizon,
+          noise=settings.noise, method=settings.planner_method,
+          temperature=settings.temperature, replan_every=1, prior_cost=prior_cost,
+          prior=acting.actions if prior_cost else None, seed=config.seed + index,
+          proposal=acting.actions if cycle and settings.propose else None)
+      costs = []
+      try:
+        inputs, targets = _label(env, expert, acting, keys, settings, random, costs, bar,
+                                 labels)
+      finally:
+        expert.close()
+        env.close()
+      labels += len(inputs)
+      data[task][0].append(inputs)
+      data[task][1].append(targets)
+      row = {'cycle': cycle, 'task': task, 'steps': labels, 'labels': labels,
+             'prior_cost': prior_cost, 'planner_real_time_factor': expert.real_time_factor,
+             'label_disagreement': float(np.mean(costs)),
+             'wall_seconds': time.time() - started}
+      if task == tasks[-1]:  # The cycle's last primitive: fit pi to every label so far.
+        row['regression_loss'] = regression.regress(
+            general, np.concatenate([x for t in tasks for x in data[t][0]]),
+            np.concatenate([y for t in tasks for y in data[t][1]]), settings.regression_epochs,
+            settings.regression_batch_size, settings.regression_learning_rate,
+            seed=config.seed + cycle)
+        alone = policies.PolicyFunction(general, {})
+        row.update(heading_metrics(alone, config.domain, settings.eval_seconds,
+                                   config.seed + 1000))
+        row.update(goto_metrics(policies.StopAtGoal(alone, radius), config.domain,
+                                settings.eval_goto_episodes, config.seed + 1000))
+        row['wall_seconds'] = time.time() - started
+      log.write(row)
+      if progress:
+        print(f'\ncycle {cycle} {task}: ' + ', '.join(
+            f'{k} {v:.3g}' for k, v in row.items() if isinstance(v, float)), flush=True)
+      save(index + 1)
+  finally:
+    log.close()
+    if bar is not None:
+      bar.close()
+  return run.policy_path
+
+
+def _label(env, expert, student, keys, settings, random, disagreement, bar, labels):
+  """`labels_per_task` steps of `env` labelled by `expert`; returns (pi's inputs, targets).
+
+  The planner acts, or pi with `student_probability`. `disagreement` collects
+  ||a_planner - a_pi||^2 per step, the coupling's measure of how far the experts are from pi.
+  """
+  inputs, targets = [], []
+  timestep = env.reset()
+  for step in range(settings.labels_per_task):
+    if timestep.last():
+      timestep = env.reset()
+    label = expert(timestep)
+    own = student.actions(timestep.observation)
+    inputs.append(observations.flatten(timestep.observation, keys))
+    targets.append(label.astype(np.float32))
+    disagreement.append(float(np.square(label - own).sum()))
+    take_own = random.uniform() < settings.student_probability
+    timestep = env.step(own if take_own else label)
+    if bar is not None and (step + 1) % 100 == 0:
+      bar.write({'steps': labels + step + 1})
+  return np.stack(inputs), np.stack(targets)
