@@ -11,6 +11,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from agents import observations
+
 ACTIVATIONS = {'tanh': nn.Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}
 
 
@@ -41,7 +43,7 @@ class NetworkConfig:
 
 
 def observation_size(observation_spec, keys):
-  return int(sum(np.prod(observation_spec[k].shape, dtype=int) for k in keys))
+  return observations.size(observation_spec, keys)
 
 
 class Normalizer(nn.Module):

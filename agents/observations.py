@@ -5,9 +5,39 @@ import numpy as np
 from locogen_suite import locogen_ant
 
 
+def torso_gravity(observation):
+  """The world's up axis in the torso's frame: the torso's tilt, without its yaw.
+
+  It is the third row of the `torso_orientation` matrix. A policy that sees it in place of the
+  whole matrix cannot tell which way the world is turned, so what it learns along one world
+  heading holds along every other: every observation it has is then the same for all headings.
+  """
+  return np.asarray(observation['torso_orientation'])[..., 6:9]
+
+
+# Inputs a policy may name that stock observations do not carry: {key: (size, function)}.
+# `flatten` computes them from the observation when they are missing.
+DERIVED = {'torso_gravity': (3, torso_gravity)}
+
+
+def size(observation_spec, keys):
+  """The flattened size of `keys`, derived ones included."""
+  return int(sum(DERIVED[k][0] if k not in observation_spec and k in DERIVED
+                 else np.prod(observation_spec[k].shape, dtype=int) for k in keys))
+
+
+def _value(observation, key):
+  if key not in observation and key in DERIVED:
+    return DERIVED[key][1](observation)
+  return observation[key]
+
+
 def flatten(observation, keys):
-  """Concatenates the `keys` of a (possibly batched) observation dict into one float32 array."""
-  parts = [np.asarray(observation[k], dtype=np.float32) for k in keys]
+  """Concatenates the `keys` of a (possibly batched) observation dict into one float32 array.
+
+  Keys in DERIVED that the observation lacks are computed from it.
+  """
+  parts = [np.asarray(_value(observation, k), dtype=np.float32) for k in keys]
   if parts[0].ndim <= 1:
     return np.concatenate([p.reshape(-1) for p in parts])
   return np.concatenate([p.reshape(p.shape[0], -1) for p in parts], axis=-1)

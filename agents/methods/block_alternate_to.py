@@ -13,6 +13,9 @@ The planner replaces Algorithm 1's per-task policies pi_i: its plans are the tra
 optimisation, and its actions the targets. With `student_probability`, pi itself takes that
 share of the steps, so the labels also cover the states its own mistakes lead to.
 
+pi sees the torso's tilt but not its yaw (`yaw_invariant`): the four headings then teach it one
+skill, walking along the egocentric command, rather than four, so that it can interpolate.
+
 After each cycle pi runs alone, on the eight compass headings (the four primitives' and the four
 between them) and on goto through `policies.StopAtGoal`. block_alternate_to.csv holds regression
 loss, speed and heading error at and between the primitive headings, and goto success, against
@@ -60,6 +63,11 @@ class BlockAlternateTOConfig:
   # From cycle 1, pi's own closed-loop rollout is one of the planner's samples, so a plan is
   # never worse than what pi would do, and where pi already does well, the label is its action.
   propose: bool = True
+  # pi sees the torso's tilt (`observations.torso_gravity`) instead of its whole orientation, so
+  # it cannot tell the world headings apart: all it can learn is to walk along the egocentric
+  # command, the same way along every heading. The planner is yaw-equivariant (the physics and
+  # the rewards are), so its labels along the four headings agree on that.
+  yaw_invariant: bool = True
   # The labelling planner: replans every step (a label is the plan's first action).
   num_samples: int = 64
   horizon: float = 0.8
@@ -126,6 +134,8 @@ def train(config, run, progress=True):
   spec, action_size = probe.observation_spec(), probe.action_spec().shape[0]
   probe.close()
   keys = tuple(spec)  # Proprioception and the command: the egocentric heading.
+  if settings.yaw_invariant:
+    keys = tuple('torso_gravity' if k == 'torso_orientation' else k for k in keys)
   general = networks.GaussianPolicy(networks.NetworkConfig(
       obs_keys=keys, obs_dim=networks.observation_size(spec, keys), action_dim=action_size,
       hidden=tuple(settings.general_hidden), activation='tanh')).eval()
