@@ -44,8 +44,11 @@ setuptools.setup(
         'plots': ['matplotlib>=3.5'],
         'sb3': ['stable-baselines3>=2.3'],
         'test': ['pytest>=7'],
+        # Ray core only, for --actors=ray (agents/ray_env.py); 'ray[default]' adds the dashboard.
+        'distributed': ['ray>=2.40,<3'],
         'all': ['torch>=2.1', 'gymnasium>=1.0', 'shimmy[dm-control]>=1.3', 'imageio>=2.20',
-                'imageio-ffmpeg', 'matplotlib>=3.5', 'stable-baselines3>=2.3', 'pytest>=7'],
+                'imageio-ffmpeg', 'matplotlib>=3.5', 'stable-baselines3>=2.3', 'pytest>=7',
+                'ray>=2.40,<3'],
     },
     # No gymnasium.envs entry point: Gymnasium 1.0 dropped plugin loading. `import locogen_suite`
     # registers the ids (locogen_suite/gym_envs.py), and so does naming the module in the id,

@@ -3,6 +3,7 @@
 import dataclasses
 import os
 
+from agents import ray_env
 from agents import registry
 from agents import run_directory
 
@@ -30,6 +31,11 @@ class TrainConfig:
   act_every: int = 3  # Control steps each selector choice is held for.
   # Overrides of the method's or learner's config (e.g. PPOConfig), e.g. {'num_epochs': 10}.
   learner_overrides: dict = dataclasses.field(default_factory=dict)
+  # Where the environments run: 'local' (num_workers processes) or 'ray' (num_actors Ray
+  # actors; None: one per CPU of the cluster). ray_address '' starts a local Ray; 'auto' joins.
+  actors: str = 'local'
+  num_actors: int = None
+  ray_address: str = ''
 
 
 def resolved(config):
@@ -41,8 +47,26 @@ def resolved(config):
       learner_overrides=dict(preset.get('learner', {}), **config.learner_overrides))
 
 
+def check_actors(config):
+  """ValueError unless `config`'s actors, num_actors and ray_address go together."""
+  if config.actors not in ('local', 'ray'):
+    raise ValueError(f"--actors must be 'local' or 'ray', got {config.actors!r}.")
+  if config.actors == 'local':
+    if config.num_actors is not None or config.ray_address:
+      raise ValueError('--num_actors and --ray_address are for --actors=ray; local runs take '
+                       '--num_workers.')
+    return
+  if config.num_actors is not None and config.num_actors < 1:
+    raise ValueError(f'--num_actors must be at least 1, got {config.num_actors}.')
+  try:
+    ray_env.ray_module()
+  except ImportError as e:
+    raise ValueError(str(e)) from None
+
+
 def train(config, progress=True):
   """Trains; returns the path of the saved policy. Resumes from the workdir's checkpoint."""
+  check_actors(config)
   method = registry.method(config.agent)
   if method.TASKS is not None and config.task not in method.TASKS:
     raise ValueError(f'--agent={config.agent} runs on the tasks {list(method.TASKS)}, not '

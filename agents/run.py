@@ -2,7 +2,7 @@ r"""Trains a locogen policy.
 
   python agents/run.py --task=walk_neg_y [--agent=ppo|reinforce] [--num_steps=N] [--num_envs=K]
       [--seed=S] [--workdir=DIR] [--resume] [--noise_obs=SIGMA] [--noise_hidden=SIGMA]
-      [--network=128,128]
+      [--network=128,128] [--actors=local|ray] [--num_actors=N] [--ray_address=auto]
   python agents/run.py --task=goto --agent=selector|flat|steer|block_alternate
       [--primitives=agents/pretrained] [--act_every=3]
 
@@ -10,6 +10,8 @@ Steps are always control steps of the environment, so budgets compare across age
 The run writes checkpoint.pt (every --checkpoint_interval seconds and at the end), policy.pt,
 episodes.csv, learner.csv and eval.json to its workdir (default runs/TASK_AGENT_sSEED), and ends
 with a deterministic evaluation. After a kill, the same command with --resume continues.
+With --actors=ray the environments run on Ray actors (`pip install -e '.[distributed]'`), on this
+machine or, with --ray_address=auto, on a cluster started with `ray start` (BUILD_NOTES.md).
 Ctrl-C, SIGTERM and SIGHUP (what `timeout`, `kill`, schedulers and container stops send) all save
 the checkpoint and end the run with one line and exit status 128 + the signal's number.
 """
@@ -55,6 +57,14 @@ flags.DEFINE_integer('num_envs', _DEFAULTS.num_envs, 'Environments stepped toget
 flags.DEFINE_integer('num_workers', min(2, os.cpu_count() or 1),
                      'Worker processes stepping the environments (0: in this process).',
                      lower_bound=0)
+flags.DEFINE_enum('actors', _DEFAULTS.actors, ['local', 'ray'],
+                  'Where the environments run: local worker processes (--num_workers) or Ray '
+                  'actors (--num_actors, --ray_address).')
+flags.DEFINE_integer('num_actors', None, 'Ray actors, each stepping a slice of the environments; '
+                     'default one per CPU of the Ray cluster.', lower_bound=1)
+flags.DEFINE_string('ray_address', None, 'With --actors=ray: the Ray cluster to join; auto joins '
+                    'the one `ray start` made on this machine. Default: a local Ray on this '
+                    'machine\'s CPUs.')
 flags.DEFINE_integer('seed', _DEFAULTS.seed, 'Seed of the networks and environments.')
 flags.DEFINE_string('workdir', None, 'Run folder; default runs/TASK_AGENT_sSEED.')
 flags.DEFINE_bool('resume', False, 'Continue from the workdir\'s checkpoint.')
@@ -114,6 +124,8 @@ def _stop(signum, unused_frame):
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'error: unexpected arguments {argv[1:]}; flags are given as --name=value.')
+  if FLAGS.actors == 'ray' and FLAGS['num_workers'].present:
+    sys.exit('error: --num_workers is for --actors=local; Ray runs take --num_actors.')
   workdir = FLAGS.workdir or run_directory.default_path(FLAGS.task, FLAGS.agent, FLAGS.seed)
   config = experiment.TrainConfig(
       task=FLAGS.task, agent=FLAGS.agent, num_steps=FLAGS.num_steps, num_envs=FLAGS.num_envs,
@@ -122,7 +134,8 @@ def main(argv):
       hidden=tuple(int(v) for v in FLAGS.network) if FLAGS.network else None,
       activation=FLAGS.activation, checkpoint_interval=FLAGS.checkpoint_interval,
       primitives=FLAGS.primitives, act_every=FLAGS.act_every,
-      learner_overrides=dict(item.split('=') for item in FLAGS.learner))
+      learner_overrides=dict(item.split('=') for item in FLAGS.learner), actors=FLAGS.actors,
+      num_actors=FLAGS.num_actors, ray_address=FLAGS.ray_address or '')
   for signum in _STOP_SIGNALS:
     signal.signal(signum, _stop)
   try:

@@ -29,16 +29,21 @@ from agents import environments
 from agents import loggers
 from agents import networks
 from agents import policies
+from agents import ray_env
 from agents import vector_env
 
 EPISODES_LOG = 'episodes'
 
 
 def batched_environment(config, make_environment=None, info=environments.command_velocity):
-  """`config.num_envs` environments of the run's task (or made by `make_environment(index)`)."""
+  """`config.num_envs` environments of the run's task (or made by `make_environment(index)`),
+  on `config.num_workers` local processes or, with `config.actors == 'ray'`, on Ray actors."""
   factory = make_environment or functools.partial(
       environments.make_environment, config.domain, config.task, dict(config.task_kwargs),
       config.seed)
+  if config.actors == 'ray':
+    return ray_env.RayBatchedEnvironment(factory, config.num_envs, config.num_actors, info=info,
+                                         address=config.ray_address)
   return vector_env.BatchedEnvironment(factory, config.num_envs, config.num_workers, info=info)
 
 

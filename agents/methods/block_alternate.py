@@ -39,7 +39,6 @@ from agents import observations
 from agents import policies
 from agents import primitives
 from agents import training
-from agents import vector_env
 from agents.learners import ppo
 from agents.learners import regression
 
@@ -117,9 +116,8 @@ def train(config, run, progress=True):
   torch.set_num_threads(1)
   paths = policies.primitive_paths(config.primitives, primitives.PRIMITIVE_TASKS)
   pretrained = {task: policies.load_policy(path) for task, path in paths.items()}
-  envs = {task: vector_env.BatchedEnvironment(
-      functools.partial(environments.make_environment, config.domain, task, {}, config.seed + i),
-      config.num_envs, config.num_workers, info=environments.command_velocity)
+  envs = {task: training.batched_environment(config, functools.partial(
+      environments.make_environment, config.domain, task, {}, config.seed + i))
           for i, task in enumerate(paths)}
   try:
     return _train(config, settings, run, pretrained, envs, progress)
