@@ -36,6 +36,8 @@ class TrainConfig:
   actors: str = 'local'
   num_actors: int = None
   ray_address: str = ''
+  # A policy file whose network the run starts from (on-policy methods: ppo, flat); '' for none.
+  init_policy: str = ''
 
 
 def resolved(config):
@@ -71,6 +73,10 @@ def train(config, progress=True):
   if method.TASKS is not None and config.task not in method.TASKS:
     raise ValueError(f'--agent={config.agent} runs on the tasks {list(method.TASKS)}, not '
                      f'{config.task!r}; train primitives with --agent=ppo.')
+  if config.init_policy and not getattr(method, 'FINE_TUNES', False):
+    fine_tuning = [name for name, module in registry.methods().items()
+                   if getattr(module, 'FINE_TUNES', False)]
+    raise ValueError(f'--init_policy is for the agents {fine_tuning}, not {config.agent}.')
   config = resolved(config)
   workdir = config.workdir or run_directory.default_path(config.task, config.agent, config.seed)
   config = dataclasses.replace(config, workdir=workdir)

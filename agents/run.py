@@ -82,6 +82,13 @@ flags.DEFINE_float('checkpoint_interval', _DEFAULTS.checkpoint_interval,
 flags.DEFINE_list('learner', [], 'Overrides of the method\'s learner config, e.g. '
                   'learning_rate=1e-3,num_epochs=10 (fields of its config dataclass, such as '
                   'PPOConfig).')
+flags.DEFINE_string('init_policy', None, 'A policy file whose network the run starts from '
+                    '(fine-tuning; on-policy agents such as ppo). Its network must match the '
+                    'run\'s.')
+flags.DEFINE_string('start_states', None, 'Walk tasks: a pool of start states (.npz, from '
+                    'agents/start_states.py) that episodes start from with --start_probability.')
+flags.DEFINE_float('start_probability', 0.5, 'With --start_states: the share of episodes that '
+                   'start from the pool.', lower_bound=0.0, upper_bound=1.0)
 flags.DEFINE_integer('eval_episodes', _DEFAULTS.eval_episodes,
                      'Deterministic evaluation episodes at the end (0 to skip).', lower_bound=0)
 
@@ -121,6 +128,18 @@ def _stop(signum, unused_frame):
   signal.setitimer(signal.ITIMER_REAL, _LATE_SECONDS)
 
 
+def _task_kwargs():
+  """The task arguments the flags ask for: a start-state pool, on the walk tasks."""
+  if not FLAGS.start_states:
+    if FLAGS['start_probability'].present:
+      sys.exit('error: --start_probability needs --start_states.')
+    return {}
+  if not FLAGS.task.startswith('walk'):
+    sys.exit(f'error: --start_states is for the walk tasks, not {FLAGS.task}.')
+  return {'start_states': os.path.abspath(FLAGS.start_states),
+          'start_probability': FLAGS.start_probability}
+
+
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'error: unexpected arguments {argv[1:]}; flags are given as --name=value.')
@@ -135,7 +154,8 @@ def main(argv):
       activation=FLAGS.activation, checkpoint_interval=FLAGS.checkpoint_interval,
       primitives=FLAGS.primitives, act_every=FLAGS.act_every,
       learner_overrides=dict(item.split('=') for item in FLAGS.learner), actors=FLAGS.actors,
-      num_actors=FLAGS.num_actors, ray_address=FLAGS.ray_address or '')
+      num_actors=FLAGS.num_actors, ray_address=FLAGS.ray_address or '',
+      init_policy=FLAGS.init_policy or '', task_kwargs=_task_kwargs())
   for signum in _STOP_SIGNALS:
     signal.signal(signum, _stop)
   try:

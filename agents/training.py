@@ -185,6 +185,22 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
   return run.policy_path
 
 
+def initialize_policy(policy, path):
+  """Loads the network of the policy file at `path` into `policy` (fine-tuning starts from it);
+  returns the file's SHA-256, which the run's description records. The two networks must be
+  the same: observation keys, sizes and layers."""
+  loaded = policies.load_policy(path)
+  while hasattr(loaded, 'policy') and not isinstance(loaded.policy, torch.nn.Module):
+    loaded = loaded.policy  # Through wrappers such as StopAtGoal.
+  if not isinstance(getattr(loaded, 'policy', None), torch.nn.Module):
+    raise ValueError(f'--init_policy {path} holds no single network to start from.')
+  if loaded.policy.config != policy.config:
+    raise ValueError(f'--init_policy {path} has the network {loaded.policy.config}, not this '
+                     f"run's {policy.config}; match --network and the task's observations.")
+  policy.load_state_dict(loaded.policy.state_dict())
+  return policies.sha256(path)
+
+
 def on_policy_agent(learner, adder, action_spec):
   """`make_agent` for `run_loop`: a GaussianActor that steps `learner` when `adder` is full."""
   def make_agent(on_update):
@@ -217,6 +233,10 @@ def train_on_policy(config, run, learner_config, make_learner, progress=True,
     description = {'task': config.task, 'domain': config.domain, 'agent': config.agent,
                    'network': network.to_dict(), 'act_every': act_every,
                    'learner': dataclasses.asdict(learner_config)}
+    if config.task_kwargs:
+      description['task_kwargs'] = json.dumps(config.task_kwargs, sort_keys=True)
+    if config.init_policy:
+      description['init_policy'] = initialize_policy(learner.policy, config.init_policy)
     metadata = policy_metadata(config, run)
     if save_policy is None:
       radius = stop_radius(config)

@@ -1,5 +1,6 @@
 """Takeover: the pool of start states, walk tasks that start from it, and the switch protocol."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -226,3 +227,46 @@ def test_switch_counts_falls_before_and_after_the_switch():
 def test_switch_refuses_impossible_times():
   with pytest.raises(ValueError, match='switch_time < duration'):
     switch.run({}, switch_time=3.0, duration=2.0)
+
+
+def test_init_policy_starts_from_the_files_network_and_refuses_another():
+  import torch  # pylint: disable=g-import-not-at-top
+  from agents import networks  # pylint: disable=g-import-not-at-top
+  from agents import training  # pylint: disable=g-import-not-at-top
+  path = os.path.join(PRETRAINED, 'walk_neg_x.pt')
+  source = policies.load_policy(path).policy
+  fresh = networks.GaussianPolicy(source.config)
+  digest = training.initialize_policy(fresh, path)
+  assert digest == policies.sha256(path)
+  for key, value in source.state_dict().items():
+    assert torch.equal(fresh.state_dict()[key], value), key
+  other = networks.GaussianPolicy(dataclasses.replace(source.config, hidden=(16, 16)))
+  with pytest.raises(ValueError, match='has the network'):
+    training.initialize_policy(other, path)
+
+
+def test_run_fine_tunes_a_primitive_from_the_pool(tmp_path, pool_file):
+  workdir = tmp_path / 'run'
+  result = subprocess.run(
+      [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_neg_x',
+       f'--init_policy={os.path.join(PRETRAINED, "walk_neg_x.pt")}',
+       f'--start_states={pool_file[0]}', '--num_steps=512', '--num_envs=4', '--num_workers=0',
+       f'--workdir={workdir}', '--eval_episodes=0'], capture_output=True, text=True, cwd=ROOT,
+      timeout=300)
+  assert result.returncode == 0, result.stderr
+  state = torch_load(workdir / 'checkpoint.pt')
+  assert 'start_states' in state['run']['task_kwargs']
+  assert state['run']['init_policy'] == policies.sha256(os.path.join(PRETRAINED, 'walk_neg_x.pt'))
+  for args, message in ((['--task=goto', '--start_states=x.npz'], 'for the walk tasks'),
+                        (['--start_probability=0.3'], 'needs --start_states'),
+                        (['--agent=sac', f'--init_policy={pool_file[0]}'], 'is for the agents')):
+    refused = subprocess.run([sys.executable, os.path.join(ROOT, 'agents', 'run.py'), *args,
+                              f'--workdir={tmp_path / "refused"}'], capture_output=True,
+                             text=True, cwd=ROOT, timeout=120)
+    assert refused.returncode != 0 and message in refused.stderr, refused.stderr
+    assert 'Traceback' not in refused.stderr
+
+
+def torch_load(path):
+  from agents import checkpointing  # pylint: disable=g-import-not-at-top
+  return checkpointing.load(str(path))

@@ -12,6 +12,8 @@ TASKS = ('goto', 'walk')
 PRESET = ppo.PRESET
 POLICY_KINDS = {}
 # The walk run continued to 9M control steps (more than the selector's budget) is kept too.
+# --init_policy starts the run from a policy file's network (training.initialize_policy).
+FINE_TUNES = True
 CONTROLLERS = {'flat': 'goto_flat.pt', 'flat_walk': 'walk_flat.pt',
                'flat_walk_9M': 'walk_flat_9M.pt'}
 train = ppo.train

@@ -9,6 +9,8 @@ HELP = 'PPO on the task (how the primitives are trained)'
 TASKS = None
 PRESET = dict(hidden=(128, 128), activation='tanh')
 POLICY_KINDS = {}
+# --init_policy starts the run from a policy file's network (training.initialize_policy).
+FINE_TUNES = True
 CONTROLLERS = {}
 
 

@@ -9,6 +9,8 @@ HELP = 'REINFORCE with the original study\'s settings'
 TASKS = None
 PRESET = dict(hidden=(32, 32, 32), activation='relu')
 POLICY_KINDS = {}
+# --init_policy starts the run from a policy file's network (training.initialize_policy).
+FINE_TUNES = True
 CONTROLLERS = {}
 
 
