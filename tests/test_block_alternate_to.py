@@ -1,5 +1,6 @@
 """block_alternate_to: Algorithm 1 with the planner as expert, run end to end on a tiny budget."""
 
+import csv
 import os
 
 import numpy as np
@@ -36,6 +37,10 @@ def test_labels_couple_regress_and_resume_bit_for_bit(tmp_path, monkeypatch, cap
   experiment.train(_config(whole), progress=False)
   rows = _rows(os.path.join(whole, 'block_alternate_to.csv'))
   assert len(rows) == 8  # 2 cycles of 4 primitives.
+  with open(os.path.join(whole, 'block_alternate_to.csv')) as f:
+    table = list(csv.DictReader(f))
+  # The fit's columns are there, filled in on each cycle's last row only.
+  assert [row['speed_between'] != 'nan' for row in table] == [False, False, False, True] * 2
   state = checkpointing.load(os.path.join(whole, 'checkpoint.pt'))
   assert state['labels'] == 8 * 12 and sorted(state['data']) == sorted(locogen_suite.HEADINGS)
   assert all(len(x) == len(y) == 24 for x, y in state['data'].values())

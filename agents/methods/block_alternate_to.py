@@ -52,6 +52,8 @@ POLICY_KINDS = {}
 CONTROLLERS = {'block_alternate_to': 'goto_block_alternate_to.pt'}
 LOG = 'block_alternate_to'
 _EVAL_HEADINGS = protocols.COMPASS  # The primitives' four headings and the four between.
+_FIT_COLUMNS = ('regression_loss', 'heading_falls', 'speed_at', 'error_deg_at', 'speed_between',
+                'error_deg_between', 'goto_success', 'goto_falls')
 
 
 @dataclasses.dataclass
@@ -194,10 +196,11 @@ def train(config, run, progress=True):
       labels += len(inputs)
       data[task][0].append(inputs)
       data[task][1].append(targets)
-      row = {'cycle': cycle, 'task': task, 'steps': labels, 'labels': labels,
-             'prior_cost': prior_cost, 'planner_real_time_factor': expert.real_time_factor,
-             'label_disagreement': float(np.mean(costs)),
-             'wall_seconds': time.time() - started}
+      # Every row has every column (a CSV's are its first row's): NaN until the cycle's fit.
+      row = dict({'cycle': cycle, 'task': task, 'steps': labels, 'labels': labels,
+                  'prior_cost': prior_cost, 'planner_real_time_factor': expert.real_time_factor,
+                  'label_disagreement': float(np.mean(costs)),
+                  'wall_seconds': time.time() - started}, **dict.fromkeys(_FIT_COLUMNS, math.nan))
       if task == tasks[-1]:  # The cycle's last primitive: fit pi to every label so far.
         row['regression_loss'] = regression.regress(
             general, np.concatenate([x for t in tasks for x in data[t][0]]),
