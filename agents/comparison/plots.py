@@ -32,7 +32,9 @@ def plot_trajectories(records, out, goal_radius, distance=protocols.get('compass
     ax.plot(0, 0, 'k+')
     ax.set(title=method, xlim=(-7, 7), ylim=(-7, 7), aspect='equal', xlabel='x (m)')
   axes[0][0].set_ylabel('y (m)')
-  fig.suptitle('Paths to goals 5 m away (green: success, orange: missed, red: fell)')
+  # Wrapped onto two lines where one panel is too narrow for the whole title.
+  fig.suptitle('Paths to goals 5 m away' + ('\n' if len(methods) < 2 else ' ') +
+               '(green: success, orange: missed, red: fell)')
   fig.tight_layout()
   _save_figure(fig, os.path.join(out, 'trajectories.png'))
 

@@ -44,8 +44,8 @@ The defaults were chosen by measurement on 2 shared cores (wall times there are 
     upright_cost 0.5 stopped the falls (2.2-2.6 m/s, 3 of 3); noise 0.6 on top raised the speed
     to 3.0-3.1 m/s. fall_cost 50 instead of 10 changed nothing (the falls were seen too late),
     nor did a fall_upright of 0.5 stop them.
-  - goto: 10 of 10 goals reached and held, no falls, with these defaults and with the
-    prototype's. MPPI needed a temperature of 0.02 (0.1: 1 of 2 goals); CEM reached 1 of 2.
+  - goto: 10 of 10 goals reached and held, no falls, with these defaults (distance_cost 0.1 then;
+    see its field for 0.5) and with the prototype's. MPPI needed a temperature of 0.02 (0.1: 1 of 2 goals); CEM reached 1 of 2.
 
 Rollouts start from mjSTATE_FULLPHYSICS (time, qpos, qvel, act, ...) and the warm start of the
 constraint solver; with both, and each control held for the substeps, a rollout reproduces
@@ -87,7 +87,10 @@ class PlannerConfig:
   # environment's fall (below 0), as an earlier warning. 0: the environment's test alone.
   fall_upright: float = 0.0
   control_cost: float = 0.01  # Per control step, times the mean squared control.
-  distance_cost: float = 0.1  # Goto only: per control step and metre of distance to the goal.
+  # Goto only: per control step and metre of distance to the goal. Measured: at 0.1 the planner
+  # reached 29 of 30 training goals but drifted out of the radius at 3 of them before the end
+  # (final 0.52 m); 0.5 held all three within 0.2 m.
+  distance_cost: float = 0.5
   # Per control step, times 1 - the torso's upright (0 when level). The reward ignores tilts
   # under 30 degrees; this keeps the torso level, which is what avoids falls at speed.
   upright_cost: float = 0.5
