@@ -88,8 +88,11 @@ def plot_learning_curves(logs, out):
   """Episode return (per control step) against control steps, from the runs' CSV logs.
 
   `logs` is {method: the training log its policy file names}; a block-alternate log
-  (block_alternate.csv) gets its own panel.
+  (block_alternate.csv) gets its own panel. Nothing is drawn when no method has a log (the
+  planner alone, say).
   """
+  if not any(log and os.path.exists(log) for log in logs.values()):
+    return
   plt = _pyplot()
   fig, axes = plt.subplots(1, 2, figsize=(11, 4))
   ax = axes[0]
