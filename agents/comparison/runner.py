@@ -10,7 +10,6 @@ import numpy as np
 
 from agents import evaluate
 from agents import files
-from agents import policies
 from agents import primitives
 from agents.comparison import controllers
 from agents.comparison import protocols
