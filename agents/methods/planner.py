@@ -27,8 +27,9 @@ cost = -return + fall_cost * fell + control_cost * sum_t mean_u a_tu^2
   upright:  the z-component of the torso's z-axis. The reward is flat for tilts under 30 degrees,
             and a fall shows in a rollout only once it can no longer be avoided; keeping the
             torso level is what stopped the falls at speed.
-  d_t:      goto only, the distance (m) to the goal. The goto reward is flat inside the goal
-            radius, so without it the planner parks at the radius' edge.
+  d_t:      goto only, the distance (m) to the goal (at most `distance_cap`, if set). The goto
+            reward is flat inside the goal radius, so without it the planner parks at the
+            radius' edge.
   prior:    optional, a network policy's action in the state s_t each control starts from
             (Mordatch et al.'s coupling, Algorithm 1's lambda * ||a_pi - a_i||^2): it keeps the
             plans near what the network does, so that the network can learn them. It is
@@ -91,6 +92,9 @@ class PlannerConfig:
   # reached 29 of 30 training goals but drifted out of the radius at 3 of them before the end
   # (final 0.52 m); 0.5 held all three within 0.2 m.
   distance_cost: float = 0.5
+  # Goto only: the distance term counts at most this many metres (0: no cap), so that it holds
+  # the ant at the goal without pulling it faster towards a far one.
+  distance_cap: float = 0.0
   # Per control step, times 1 - the torso's upright (0 when level). The reward ignores tilts
   # under 30 degrees; this keeps the torso level, which is what avoids falls at speed.
   upright_cost: float = 0.5
@@ -116,7 +120,7 @@ class PlannerConfig:
       if not getattr(self, name) > 0:
         raise ValueError(f'{name} must be positive, got {getattr(self, name)!r}.')
     for name in ('noise', 'fall_cost', 'control_cost', 'distance_cost', 'upright_cost',
-                 'prior_cost', 'min_noise', 'nthread'):
+                 'prior_cost', 'distance_cap', 'min_noise', 'nthread'):
       if getattr(self, name) < 0:
         raise ValueError(f'{name} must be non-negative, got {getattr(self, name)!r}.')
 
@@ -430,6 +434,8 @@ class Planner:
       costs += config.upright_cost * (1 - upright).sum(1)
     if goal is not None and config.distance_cost:
       distance = np.hypot(goal[0] - qpos[..., 0], goal[1] - qpos[..., 1])
+      if config.distance_cap:
+        distance = np.minimum(distance, config.distance_cap)
       costs += config.distance_cost * distance.sum(1)
     if config.prior_cost and self._prior is not None:
       costs += config.prior_cost * self._prior_distance(scored, controls, goal)
