@@ -32,14 +32,12 @@ import torch
 
 from agents import checkpointing
 from agents import environments
-from agents import evaluate
 from agents import loggers
 from agents import networks
 from agents import observations
 from agents import policies
 from agents import primitives
 from agents import training
-from agents.comparison import protocols
 from agents.learners import regression
 from agents.methods import planner as planner_lib
 import locogen_suite
@@ -51,7 +49,8 @@ PRESET = {}
 POLICY_KINDS = {}
 CONTROLLERS = {'block_alternate_to': 'goto_block_alternate_to.pt'}
 LOG = 'block_alternate_to'
-_EVAL_HEADINGS = protocols.COMPASS  # The primitives' four headings and the four between.
+# The primitives' four headings and the four between them (compare.py's compass).
+_EVAL_HEADINGS = tuple(np.radians(np.arange(0, 360, 45)))
 _FIT_COLUMNS = ('regression_loss', 'heading_falls', 'speed_at', 'error_deg_at', 'speed_between',
                 'error_deg_between', 'goto_success', 'goto_falls')
 
@@ -95,6 +94,19 @@ class BlockAlternateTOConfig:
       raise ValueError('eval_seconds must be positive and eval_goto_episodes non-negative.')
 
 
+def _drive(policy, env):
+  """One episode of `policy` in `env`: (mean speed along the task's command, whether it fell,
+  the torso's start and end positions). Its own loop, so that methods need nothing above them."""
+  timestep = env.reset()
+  start = env.physics.torso_position()[:2]
+  speeds = []
+  while not timestep.last():
+    timestep = env.step(policy(timestep))
+    speeds.append(env.task.command_velocity(env.physics)[0])
+  end = env.physics.torso_position()[:2]
+  return float(np.mean(speeds)), bool(timestep.discount == 0), start, end
+
+
 def heading_metrics(policy, domain, seconds, seed):
   """pi alone along the compass headings: speed and error at and between the primitives'."""
   own = [math.atan2(math.sin(h), math.cos(h)) for h in locogen_suite.HEADINGS.values()]
@@ -103,12 +115,14 @@ def heading_metrics(policy, domain, seconds, seed):
   for heading in _EVAL_HEADINGS:
     env = locogen_suite.load(domain, 'walk', task_kwargs={
         'heading': float(heading), 'time_limit': seconds, 'random': seed})
-    result = evaluate.run_episode(policy, env)
+    speed, fell, start, end = _drive(policy, env)
     env.close()
-    falls += result['fell']
+    falls += fell
     at = min(abs(math.remainder(heading - o, 2 * math.pi)) for o in own) < 1e-6
-    rows['at' if at else 'between'].append(
-        (result['speed'], math.degrees(protocols.heading_error(result['path'], heading))))
+    # The error of the mean velocity's direction, start to end, as compare.py measures it.
+    (dx, dy) = end - start
+    error = abs(math.remainder(math.atan2(dy, dx) - heading, 2 * math.pi))
+    rows['at' if at else 'between'].append((speed, math.degrees(error)))
   metrics = {'heading_falls': falls / len(_EVAL_HEADINGS)}
   for where, values in rows.items():
     metrics[f'speed_{where}'] = float(np.mean([v[0] for v in values]))
@@ -120,10 +134,13 @@ def goto_metrics(policy, domain, episodes, seed):
   if not episodes:
     return {}
   env = locogen_suite.load(domain, 'goto', task_kwargs={'random': seed})
-  results = [evaluate.run_episode(policy, env) for _ in range(episodes)]
+  successes = falls = 0
+  for _ in range(episodes):
+    _, fell, _, _ = _drive(policy, env)
+    falls += fell
+    successes += bool(env.task.success(env.physics))
   env.close()
-  return {'goto_success': float(np.mean([r['success'] for r in results])),
-          'goto_falls': float(np.mean([r['fell'] for r in results]))}
+  return {'goto_success': successes / episodes, 'goto_falls': falls / episodes}
 
 
 def train(config, run, progress=True):

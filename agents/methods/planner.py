@@ -46,7 +46,8 @@ The defaults were chosen by measurement on 2 shared cores (wall times there are 
     to 3.0-3.1 m/s. fall_cost 50 instead of 10 changed nothing (the falls were seen too late),
     nor did a fall_upright of 0.5 stop them.
   - goto: 10 of 10 goals reached and held, no falls, with these defaults (distance_cost 0.1 then;
-    see its field for 0.5) and with the prototype's. MPPI needed a temperature of 0.02 (0.1: 1 of 2 goals); CEM reached 1 of 2.
+    see its field for 0.5) and with the prototype's. MPPI needed a temperature of 0.02 (0.1: 1
+    of 2 goals); CEM reached 1 of 2.
 
 Rollouts start from mjSTATE_FULLPHYSICS (time, qpos, qvel, act, ...) and the warm start of the
 constraint solver; with both, and each control held for the substeps, a rollout reproduces
