@@ -94,8 +94,10 @@ class PlannerConfig:
   # (final 0.52 m); 0.5 held all three within 0.2 m.
   distance_cost: float = 0.5
   # Goto only: the distance term counts at most this many metres (0: no cap), so that it holds
-  # the ant at the goal without pulling it faster towards a far one.
-  distance_cap: float = 0.0
+  # the ant at the goal without pulling it faster towards a far one. Measured over compare's
+  # rows (30 episodes each): uncapped, 2 of 170 episodes fell and it walked the headings at
+  # 3.9 m/s; capped at 1 m, none fell, at 2.7 m/s, and every goal was reached and held.
+  distance_cap: float = 1.0
   # Per control step, times 1 - the torso's upright (0 when level). The reward ignores tilts
   # under 30 degrees; this keeps the torso level, which is what avoids falls at speed.
   upright_cost: float = 0.5
