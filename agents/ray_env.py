@@ -218,12 +218,7 @@ class _ActorGroup:
     self._process = process
     if status == 'error':
       error, trace = result
-      message = f'{error} (in {self._name(process)}:\n{trace})'
-      try:  # The same type, so callers can catch what the environment raised.
-        raised = type(error)(message)
-      except Exception:  # pylint: disable=broad-except
-        raised = RuntimeError(message)
-      raise raised from error
+      vector_env.reraise(error, trace, self._name(process))
     if command == 'recover':
       result = result if self._latest is None else self._truncate(argument[0], result)
     # After a restart found by a `call`, the environments were not reset: the next step does.

@@ -41,6 +41,16 @@ def _concat(parts):
       {k: np.concatenate([p.observation[k] for p in parts]) for k in parts[0].observation})
 
 
+def reraise(error, trace, where):
+  """Raises `error`, which a worker sent with its traceback `trace`, naming `where` it ran."""
+  message = f'{error} (in {where}:\n{trace})'
+  try:  # The same type, so callers can catch what the environment raised.
+    raised = type(error)(message)
+  except Exception:  # pylint: disable=broad-except
+    raised = RuntimeError(message)
+  raise raised from error
+
+
 class _LocalGroup:
   """A slice of environments stepped in this process."""
 
@@ -180,12 +190,7 @@ class _RemoteGroup:
       raise self._dead() from None
     if not ok:
       error, trace = result
-      message = f'{error} (in an environment worker:\n{trace})'
-      try:  # The same type, so callers can catch what the environment raised.
-        raised = type(error)(message)
-      except Exception:  # pylint: disable=broad-except
-        raised = RuntimeError(message)
-      raise raised from error
+      reraise(error, trace, 'an environment worker')
     return result
 
   def close(self):
