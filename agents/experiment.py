@@ -38,6 +38,8 @@ class TrainConfig:
   ray_address: str = ''
   # A policy file whose network the run starts from (on-policy methods: ppo, flat); '' for none.
   init_policy: str = ''
+  # With init_policy: the exploration log-std the fine-tuning starts from; None keeps the file's.
+  init_log_std: float = None
 
 
 def resolved(config):
@@ -77,6 +79,9 @@ def train(config, progress=True):
     fine_tuning = [name for name, module in registry.methods().items()
                    if getattr(module, 'FINE_TUNES', False)]
     raise ValueError(f'--init_policy is for the agents {fine_tuning}, not {config.agent}.')
+  if config.init_log_std is not None and not config.init_policy:
+    raise ValueError('--init_log_std needs --init_policy: it resets the loaded policy\'s '
+                     'exploration.')
   config = resolved(config)
   workdir = config.workdir or run_directory.default_path(config.task, config.agent, config.seed)
   config = dataclasses.replace(config, workdir=workdir)

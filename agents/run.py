@@ -85,10 +85,14 @@ flags.DEFINE_list('learner', [], 'Overrides of the method\'s learner config, e.g
 flags.DEFINE_string('init_policy', None, 'A policy file whose network the run starts from '
                     '(fine-tuning; on-policy agents such as ppo). Its network must match the '
                     'run\'s.')
+flags.DEFINE_float('init_log_std', None, 'With --init_policy: start from this exploration '
+                   'log-std (e.g. -1, std 0.37) instead of the file\'s.')
 flags.DEFINE_string('start_states', None, 'Walk tasks: a pool of start states (.npz, from '
                     'agents/start_states.py) that episodes start from with --start_probability.')
 flags.DEFINE_float('start_probability', 0.5, 'With --start_states: the share of episodes that '
                    'start from the pool.', lower_bound=0.0, upper_bound=1.0)
+flags.DEFINE_float('fall_cost', 0.0, 'Walk tasks: the reward of the step that falls is '
+                   '-fall_cost (training only; evaluation uses the plain task).')
 flags.DEFINE_integer('eval_episodes', _DEFAULTS.eval_episodes,
                      'Deterministic evaluation episodes at the end (0 to skip).', lower_bound=0)
 
@@ -129,15 +133,22 @@ def _stop(signum, unused_frame):
 
 
 def _task_kwargs():
-  """The task arguments the flags ask for: a start-state pool, on the walk tasks."""
+  """The task arguments the flags ask for, on the walk tasks: a start-state pool, a fall cost."""
+  kwargs = {}
+  if FLAGS.fall_cost:
+    if not FLAGS.task.startswith('walk'):
+      sys.exit(f'error: --fall_cost is for the walk tasks, not {FLAGS.task}.')
+    if not FLAGS.fall_cost > 0:
+      sys.exit(f'error: --fall_cost must be >= 0, got {FLAGS.fall_cost}.')
+    kwargs['fall_cost'] = FLAGS.fall_cost
   if not FLAGS.start_states:
     if FLAGS['start_probability'].present:
       sys.exit('error: --start_probability needs --start_states.')
-    return {}
+    return kwargs
   if not FLAGS.task.startswith('walk'):
     sys.exit(f'error: --start_states is for the walk tasks, not {FLAGS.task}.')
-  return {'start_states': os.path.abspath(FLAGS.start_states),
-          'start_probability': FLAGS.start_probability}
+  return dict(kwargs, start_states=os.path.abspath(FLAGS.start_states),
+              start_probability=FLAGS.start_probability)
 
 
 def main(argv):
@@ -155,7 +166,8 @@ def main(argv):
       primitives=FLAGS.primitives, act_every=FLAGS.act_every,
       learner_overrides=dict(item.split('=') for item in FLAGS.learner), actors=FLAGS.actors,
       num_actors=FLAGS.num_actors, ray_address=FLAGS.ray_address or '',
-      init_policy=FLAGS.init_policy or '', task_kwargs=_task_kwargs())
+      init_policy=FLAGS.init_policy or '', init_log_std=FLAGS.init_log_std,
+      task_kwargs=_task_kwargs())
   for signum in _STOP_SIGNALS:
     signal.signal(signum, _stop)
   try:

@@ -185,10 +185,15 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
   return run.policy_path
 
 
-def initialize_policy(policy, path):
+def initialize_policy(policy, path, log_std=None):
   """Loads the network of the policy file at `path` into `policy` (fine-tuning starts from it);
   returns the file's SHA-256, which the run's description records. The two networks must be
-  the same: observation keys, sizes and layers."""
+  the same: observation keys, sizes and layers.
+
+  `log_std`, if given, replaces the loaded policy's exploration log-std. A trained primitive's
+  has shrunk (to about 0.06), too little to find new behaviour, such as recovering from another
+  primitive's stride.
+  """
   loaded = policies.load_policy(path)
   while hasattr(loaded, 'policy') and not isinstance(loaded.policy, torch.nn.Module):
     loaded = loaded.policy  # Through wrappers such as StopAtGoal.
@@ -198,6 +203,12 @@ def initialize_policy(policy, path):
     raise ValueError(f'--init_policy {path} has the network {loaded.policy.config}, not this '
                      f"run's {policy.config}; match --network and the task's observations.")
   policy.load_state_dict(loaded.policy.state_dict())
+  if log_std is not None:
+    if not isinstance(getattr(policy, 'log_std', None), torch.nn.Parameter):
+      raise ValueError('--init_log_std is for policies with a learned log-std (ppo, reinforce, '
+                       'flat).')
+    with torch.no_grad():
+      policy.log_std.fill_(float(log_std))
   return policies.sha256(path)
 
 
@@ -236,7 +247,10 @@ def train_on_policy(config, run, learner_config, make_learner, progress=True,
     if config.task_kwargs:
       description['task_kwargs'] = json.dumps(config.task_kwargs, sort_keys=True)
     if config.init_policy:
-      description['init_policy'] = initialize_policy(learner.policy, config.init_policy)
+      description['init_policy'] = initialize_policy(learner.policy, config.init_policy,
+                                                     config.init_log_std)
+      if config.init_log_std is not None:
+        description['init_log_std'] = config.init_log_std
     metadata = policy_metadata(config, run)
     if save_policy is None:
       radius = stop_radius(config)

@@ -157,14 +157,17 @@ def _environment(task, goal, time_limit, environment_kwargs):
 
 @SUITE.add('benchmarking')
 def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, random=None,
-         environment_kwargs=None, start_states=None, start_probability=_START_PROBABILITY):
+         environment_kwargs=None, start_states=None, start_probability=_START_PROBABILITY,
+         fall_cost=0.0):
   """Returns the Walk task: walk along `heading` (radians), drawn per episode if None.
 
   With `start_states` (a pool of recorded states: see `Walk`), each episode starts from one of
-  them with `start_probability`. The four fixed-heading tasks take the same arguments.
+  them with `start_probability`. `fall_cost` is the reward's penalty for the step that falls.
+  The four fixed-heading tasks take the same arguments.
   """
   task = Walk(heading=heading, target_speed=target_speed, random=random,
-              start_states=start_states, start_probability=start_probability)
+              start_states=start_states, start_probability=start_probability,
+              fall_cost=fall_cost)
   return _environment(task, False, time_limit, environment_kwargs)
 
 
@@ -559,6 +562,9 @@ class Walk(_AntTask):
     move:     speed along the heading, linear from 0 at 0 m/s to 1 at `target_speed` and above;
     straight: 1 with no sideways velocity, gaussian down to 0.1 at 1 m/s of drift.
   Standing upright without moving earns 0.2; walking straight at the target speed earns 1.
+  The step that falls (and ends the episode) earns -`fall_cost` instead, 0 by default. Without
+  it a fall costs only the reward that is no longer earned, about 0.2 to 1 a step, which a
+  learner may trade for speed; a takeover-robust primitive is trained with a cost.
 
   Episodes start from the rest-like pose of every Ant task, or, given a pool of `start_states`
   (such as agents/start_states.py records from the primitives at speed), from a state drawn
@@ -571,7 +577,7 @@ class Walk(_AntTask):
   """
 
   def __init__(self, heading=None, target_speed=_WALK_SPEED, random=None, *, start_states=None,
-               start_probability=_START_PROBABILITY):
+               start_probability=_START_PROBABILITY, fall_cost=0.0):
     """Initializes a Walk task.
 
     Args:
@@ -581,7 +587,12 @@ class Walk(_AntTask):
       start_states: Optional pool of start states: a .npz file (path) or anything else that
         `load_start_states` reads. None: every episode starts from rest.
       start_probability: Chance in [0, 1] that an episode starts from the pool.
+      fall_cost: Non-negative penalty: the reward of the step on which the Ant falls.
     """
+    _check_finite('fall_cost', fall_cost)
+    if np.ndim(fall_cost) != 0 or fall_cost < 0:
+      raise ValueError(f'fall_cost must be a number >= 0, got {fall_cost!r}.')
+    self._fall_cost = float(fall_cost)
     _check_finite('start_probability', start_probability)
     if np.ndim(start_probability) != 0 or not 0 <= start_probability <= 1:
       raise ValueError(f'start_probability must be a number in [0, 1], got '
@@ -642,6 +653,8 @@ class Walk(_AntTask):
     return physics.velocity_along(self._cos, self._sin)
 
   def get_reward(self, physics):
+    if self._fall_cost and physics.has_fallen():
+      return -self._fall_cost
     forward, sideways = physics.velocity_along(self._cos, self._sin)
     move, straight = self._move(forward), self._straight(sideways)
     return _upright_reward(physics) * (1 + 4 * move * straight) / 5
@@ -662,7 +675,11 @@ class Walk(_AntTask):
     vx, vy = qvel[..., 0], qvel[..., 1]
     forward, sideways = vx * self._cos + vy * self._sin, vy * self._cos - vx * self._sin
     move, straight = self._move.batch(forward), self._straight.batch(sideways)
-    return _upright.batch(rollout_upright(qpos)) * (1 + 4 * move * straight) / 5
+    upright = rollout_upright(qpos)
+    reward = _upright.batch(upright) * (1 + 4 * move * straight) / 5
+    if self._fall_cost:
+      reward = np.where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
+    return reward
 
 
 class Goto(_AntTask):

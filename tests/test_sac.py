@@ -233,6 +233,44 @@ def test_twin_critic_members_are_independent_networks():
     torch.testing.assert_close(q[member], expected)
 
 
+@pytest.mark.parametrize('update_actor', [True, False])
+def test_update_has_the_textbook_gradients(update_actor):
+  """One update's target and gradients equal SAC's losses written out plainly, one by one."""
+  learner, table = _filled_learner()
+  batch = {k: torch.from_numpy(v) for k, v in
+           table.sample((16,), np.random.default_rng(0)).items()}
+  policy, critic, target_critic = learner.policy, learner.critic, learner.target_critic
+  s, s_next = policy.normalizer(batch['observation']), policy.normalizer(batch['next_observation'])
+  r, a, boot = batch['reward'], batch['action'], batch['discount'] * 0.99
+  noise = torch.randn(32, 2, generator=torch.Generator().manual_seed(0))
+  alpha = learner.log_alpha.detach().exp()
+
+  with torch.no_grad():
+    next_action, next_log_prob = policy.sample_features(s_next, noise[:16])
+    y = r + boot * (target_critic(s_next, next_action).amin(0) - alpha * next_log_prob)
+  critic_loss = 0.5 * (critic(s, a) - y).pow(2).mean(-1).sum()
+  expected = dict(zip(critic.parameters(), torch.autograd.grad(critic_loss,
+                                                                 list(critic.parameters()))))
+  if update_actor:
+    new_action, log_prob = policy.sample_features(s, noise[16:])
+    actor_loss = (alpha * log_prob - critic(s, new_action).amin(0)).mean()
+    expected.update(zip(policy.parameters(), torch.autograd.grad(
+        actor_loss, list(policy.parameters()), allow_unused=True)))
+    alpha_loss = -(learner.log_alpha * (log_prob.detach() + learner._target_entropy)).mean()  # pylint: disable=protected-access
+    expected[learner.log_alpha] = torch.autograd.grad(alpha_loss, learner.log_alpha)[0]
+
+  learner.optimizer.step = lambda: None  # Keep the gradients and the weights as they are.
+  # pylint: disable=protected-access
+  target = learner._target(s_next, r, boot, noise[:16])
+  torch.testing.assert_close(target, y)
+  learner._update(s, a, target, noise[16:], update_actor)
+  for parameter, grad in expected.items():
+    if grad is not None:
+      torch.testing.assert_close(parameter.grad, grad, rtol=1e-5, atol=1e-6)
+  if not update_actor:
+    assert all(p.grad is None for p in policy.parameters()) and learner.log_alpha.grad is None
+
+
 def test_reduced_matmul_precision_is_scoped_to_the_learner():
   learner, _ = _filled_learner(matmul_precision='medium')
   torch.set_float32_matmul_precision('highest')

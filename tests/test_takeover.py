@@ -245,20 +245,69 @@ def test_init_policy_starts_from_the_files_network_and_refuses_another():
     training.initialize_policy(other, path)
 
 
+def test_init_log_std_resets_only_the_exploration():
+  import torch  # pylint: disable=g-import-not-at-top
+  from agents import networks  # pylint: disable=g-import-not-at-top
+  from agents import training  # pylint: disable=g-import-not-at-top
+  path = os.path.join(PRETRAINED, 'walk_pos_y.pt')
+  source = policies.load_policy(path).policy
+  fresh = networks.GaussianPolicy(source.config)
+  training.initialize_policy(fresh, path, log_std=-1.0)
+  assert torch.equal(fresh.log_std, torch.full_like(fresh.log_std, -1.0))
+  assert not torch.equal(source.log_std, fresh.log_std)
+  for key, value in source.state_dict().items():
+    if key != 'log_std':
+      assert torch.equal(fresh.state_dict()[key], value), key
+
+
+def _tipped_over(env):
+  with env.physics.reset_context():
+    env.physics.data.qpos[3:7] = [0, 1, 0, 0]  # Upside down about x.
+
+
+@pytest.mark.parametrize('fall_cost', [0.0, 25.0])
+def test_the_step_that_falls_earns_minus_the_fall_cost(fall_cost):
+  env = suite.load('locogen_ant', 'walk_neg_y', task_kwargs={'fall_cost': fall_cost, 'random': 0})
+  env.reset()
+  _tipped_over(env)
+  step = env.step(np.zeros(8))
+  assert step.last() and step.discount == 0
+  assert step.reward == -fall_cost
+  physics = env.physics
+  batch = env.task.rollout_reward(physics.data.qpos[None], physics.data.qvel[None], None)
+  np.testing.assert_allclose(batch, [-fall_cost])
+  upright = suite.load('locogen_ant', 'walk_neg_y', task_kwargs={'fall_cost': fall_cost,
+                                                                  'random': 0})
+  upright.reset()
+  assert upright.step(np.zeros(8)).reward > 0  # Upright, the reward is the plain one.
+
+
+@pytest.mark.parametrize('fall_cost', [-1.0, float('nan'), 'high'])
+def test_fall_cost_must_be_a_non_negative_number(fall_cost):
+  with pytest.raises(ValueError, match='fall_cost'):
+    suite.load('locogen_ant', 'walk_pos_x', task_kwargs={'fall_cost': fall_cost})
+
+
 def test_run_fine_tunes_a_primitive_from_the_pool(tmp_path, pool_file):
   workdir = tmp_path / 'run'
   result = subprocess.run(
       [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_neg_x',
        f'--init_policy={os.path.join(PRETRAINED, "walk_neg_x.pt")}',
-       f'--start_states={pool_file[0]}', '--num_steps=512', '--num_envs=4', '--num_workers=0',
+       f'--start_states={pool_file[0]}', '--fall_cost=10', '--init_log_std=-1',
+       '--num_steps=512', '--num_envs=4', '--num_workers=0',
        f'--workdir={workdir}', '--eval_episodes=0'], capture_output=True, text=True, cwd=ROOT,
       timeout=300)
   assert result.returncode == 0, result.stderr
   state = torch_load(workdir / 'checkpoint.pt')
   assert 'start_states' in state['run']['task_kwargs']
+  assert json.loads(state['run']['task_kwargs'])['fall_cost'] == 10
+  assert state['run']['init_log_std'] == -1
   assert state['run']['init_policy'] == policies.sha256(os.path.join(PRETRAINED, 'walk_neg_x.pt'))
   for args, message in ((['--task=goto', '--start_states=x.npz'], 'for the walk tasks'),
                         (['--start_probability=0.3'], 'needs --start_states'),
+                        (['--task=goto', '--fall_cost=5'], 'for the walk tasks'),
+                        (['--fall_cost=-5'], 'must be >= 0'),
+                        (['--init_log_std=-1'], 'needs --init_policy'),
                         (['--agent=sac', f'--init_policy={pool_file[0]}'], 'is for the agents')):
     refused = subprocess.run([sys.executable, os.path.join(ROOT, 'agents', 'run.py'), *args,
                               f'--workdir={tmp_path / "refused"}'], capture_output=True,
