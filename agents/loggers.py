@@ -35,7 +35,11 @@ class Dispatcher(Logger):
 
 
 class CSVLogger(Logger):
-  """Appends rows to a CSV file; its columns are the first row's keys. Survives restarts."""
+  """Appends rows to a CSV file. Survives restarts.
+
+  Its columns are the first row's keys; a key that first appears later widens the file (it is
+  rewritten atomically with the new column, empty in the rows before), so nothing is dropped.
+  """
 
   def __init__(self, path):
     self._path = path
@@ -48,13 +52,27 @@ class CSVLogger(Logger):
     self._writer = None
 
   def write(self, values):
+    if self._fields is not None and any(k not in self._fields for k in values):
+      self._widen(self._fields + [k for k in values if k not in self._fields])
     if self._writer is None:
       self._fields = self._fields or list(values)
-      self._writer = csv.DictWriter(self._file, self._fields, extrasaction='ignore')
+      self._writer = csv.DictWriter(self._file, self._fields)
       if self._file.tell() == 0:
         self._writer.writeheader()
     self._writer.writerow(values)
     self._file.flush()  # A killed run keeps every row written so far.
+
+  def _widen(self, fields):
+    self._file.close()
+    with open(self._path, newline='') as f:
+      rows = list(csv.DictReader(f))
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fields)
+    writer.writeheader()
+    writer.writerows(rows)
+    files.write_text(self._path, text.getvalue())
+    self._fields, self._writer = fields, None
+    self._file = open(self._path, 'a', newline='')
 
   def close(self):
     self._file.close()

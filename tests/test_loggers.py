@@ -2,6 +2,7 @@
 
 import csv
 import io
+import os
 
 from agents import counting
 from agents import loggers
@@ -25,11 +26,25 @@ def test_csv_logger_appends_across_restarts_with_one_header(tmp_path):
   first.write({'steps': 1, 'episode_return': 2.5})
   first.close()
   second = loggers.CSVLogger(path)
-  second.write({'steps': 2, 'episode_return': 3.5, 'extra': 'ignored'})
+  second.write({'steps': 2, 'episode_return': 3.5})
   second.close()
   rows = list(csv.DictReader(open(path)))
   assert [r['steps'] for r in rows] == ['1', '2']
   assert list(rows[0]) == ['steps', 'episode_return']
+  assert open(path).read().count('steps') == 1
+
+
+def test_csv_logger_widens_for_a_key_that_appears_later(tmp_path):
+  path = str(tmp_path / 'log.csv')
+  logger = loggers.CSVLogger(path)
+  logger.write({'steps': 1, 'loss': 0.5})
+  logger.write({'steps': 2, 'loss': 0.4, 'goto_success': 0.3})
+  logger.write({'steps': 3, 'loss': 0.3})
+  logger.close()
+  rows = list(csv.DictReader(open(path)))
+  assert [(r['steps'], r['goto_success']) for r in rows] == [('1', ''), ('2', '0.3'), ('3', '')]
+  assert os.listdir(tmp_path) == ['log.csv']  # Rewritten in place, no temporary left.
+  assert loggers.trim_csv(path, 2) == 1
 
 
 def test_progress_bar_shows_steps_rate_return_and_speed():
