@@ -5,7 +5,8 @@ r"""Compares training runs at equal environment steps, from their episodes.csv f
 
 For each run and each step count it prints the mean speed along the command (m/s), return and
 episode length of the episodes that ended in the 5% of steps before that count, and the wall
-time the run had taken to get there (from learner.csv). One plot shows the speed curves.
+time the run had taken to get there (from learner.csv). The plot shows the speed curves against
+steps and against wall time.
 """
 
 import csv
@@ -43,12 +44,15 @@ def main(argv):
   if len(labels) != len(FLAGS.runs):
     sys.exit('error: give one label per run.')
   at = [int(a) for a in FLAGS.at]
-  curves = {}
+  curves, walls = {}, {}
   print(f'{"run":<22} {"steps":>10} {"speed m/s":>10} {"return":>8} {"length":>7} {"wall min":>9}')
   for label, run in zip(labels, FLAGS.runs):
     episodes = _read(os.path.join(run, 'episodes.csv'))
     learner = _read(os.path.join(run, 'learner.csv'))
     curves[label] = np.array([(float(r['steps']), float(r['speed'])) for r in episodes])
+    # Each episode's wall time, read off the learner's (steps, wall_seconds) log.
+    logged = np.array([(float(r['steps']), float(r['wall_seconds'])) for r in learner])
+    walls[label] = np.interp(curves[label][:, 0], logged[:, 0], logged[:, 1]) / 60
     for steps in at:
       window = _window(episodes, steps, 0.05 * steps)
       if not window or float(episodes[-1]['steps']) < steps:
@@ -62,15 +66,18 @@ def main(argv):
     import matplotlib  # pylint: disable=g-import-not-at-top
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt
-    figure, axis = plt.subplots(figsize=(7, 4))
+    figure, (by_steps, by_time) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for label, curve in curves.items():
       window = max(1, len(curve) // 100)
       smooth = np.convolve(curve[:, 1], np.ones(window) / window, mode='valid')
-      axis.plot(curve[window - 1:, 0], smooth, label=label)
-    axis.set_xlabel('environment steps')
-    axis.set_ylabel('episode mean speed along the command (m/s)')
-    axis.grid(alpha=0.3)
-    axis.legend()
+      by_steps.plot(curve[window - 1:, 0], smooth, label=label)
+      by_time.plot(walls[label][window - 1:], smooth, label=label)
+    by_steps.set_xlabel('environment steps')
+    by_time.set_xlabel('wall time (min)')
+    by_steps.set_ylabel('episode mean speed along the command (m/s)')
+    for axis in (by_steps, by_time):
+      axis.grid(alpha=0.3)
+    by_steps.legend()
     figure.tight_layout()
     with files.atomic_path(FLAGS.plot) as temporary:
       figure.savefig(temporary, dpi=120)
