@@ -20,8 +20,9 @@ TASKS = None
 PRESET = dict(hidden=sac.SACConfig().hidden, activation='relu')
 KIND = 'squashed_gaussian'
 CONTROLLERS = {}
-# One thread: on a quiet machine two save about 17% per update, but when other work loads the
-# cores two make each update 10-15x slower (measured: 50-80 ms against 5.6 ms).
+# One thread: on a quiet machine two run 27% more steps/s (benchmarks/off_policy_speed.py: 328
+# against 258), but when other work loads the cores two make each update 10-15x slower
+# (measured: 50-80 ms against 5.6 ms).
 NUM_THREADS = 1
 
 
