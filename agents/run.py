@@ -138,8 +138,6 @@ def _task_kwargs():
   if FLAGS.fall_cost:
     if not FLAGS.task.startswith('walk'):
       sys.exit(f'error: --fall_cost is for the walk tasks, not {FLAGS.task}.')
-    if not FLAGS.fall_cost > 0:
-      sys.exit(f'error: --fall_cost must be >= 0, got {FLAGS.fall_cost}.')
     kwargs['fall_cost'] = FLAGS.fall_cost
   if not FLAGS.start_states:
     if FLAGS['start_probability'].present:

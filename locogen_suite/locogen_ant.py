@@ -591,7 +591,7 @@ class Walk(_AntTask):
     """
     _check_finite('fall_cost', fall_cost)
     if np.ndim(fall_cost) != 0 or fall_cost < 0:
-      raise ValueError(f'fall_cost must be a number >= 0, got {fall_cost!r}.')
+      raise ValueError(f'fall_cost must be >= 0, got {fall_cost!r}.')
     self._fall_cost = float(fall_cost)
     _check_finite('start_probability', start_probability)
     if np.ndim(start_probability) != 0 or not 0 <= start_probability <= 1:
