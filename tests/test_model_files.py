@@ -3,12 +3,20 @@ that is the one the tasks had before the robot got a file of its own.
 
 tests/data/locogen_ant_before_issue_10.xml is xml/locogen_ant.xml as it was, when it was the
 only definition of the model; tests/data/reference_rollouts.npz holds rollouts of every task
-recorded with it (and with the closure-based tolerances of that time). If xml/locogen_ant.xml is
-out of date, rewrite it from ant.xml and locogen_arena.xml with:
+recorded with it (and with the closure-based tolerances of that time), on last week's MuJoCo.
+tests/data/reference_observations.npz holds the observations of the same replays, recorded at
+commit 22afafe with MuJoCo 4.1.0, dm_control 1.0.53 and numpy 2.4.6. Both are compared within a
+tolerance, since they come from other installs. If xml/locogen_ant.xml is out of date, rewrite it
+from ant.xml and locogen_arena.xml with:
 
   python -c "from locogen_suite import locogen_ant as a; open('xml/locogen_ant.xml', 'wb').write(a.get_model_and_assets()[0])"
+
+After an intended change of an observation, record them again (and say why in the commit) with:
+
+  python -c "from tests import test_model_files as t; t.record_observations()"
 """
 
+import collections
 import json
 import pathlib
 
@@ -25,6 +33,7 @@ from tests import test_packaging as packaging
 
 _DATA = pathlib.Path(__file__).parent / 'data'
 _BEFORE = _DATA / 'locogen_ant_before_issue_10.xml'
+_OBSERVATIONS = _DATA / 'reference_observations.npz'
 _XML = pathlib.Path(__file__).resolve().parents[1] / 'xml'
 _MODELS = ('ant', 'locogen_ant', 'locogen_arena')
 # What the suite's Physics and tasks read by name.
@@ -167,25 +176,141 @@ def test_assembled_model_steps_as_the_model_from_before(goal):
                                       err_msg=f'{attribute} in episode {episode}')
 
 
-def test_every_task_replays_the_rollouts_recorded_before():
-  # Rewards and states of every task, bit for bit those recorded with the old model file (and the
-  # old tolerances) before this change.
+# The reference rollouts were recorded on another install (last week's MuJoCo). A release of MuJoCo
+# or numpy may honestly round differently in the last place, so they are compared within a
+# tolerance: relative 1e-6, plus 1e-8 absolute for values near zero. Re-synchronised every 10
+# steps (see _replay), MuJoCo 4.1.0's replays use at most 5e-6 of that tolerance (relative
+# differences up to 5e-12), while a change of 1e-4 in the gear, a reward or an observation
+# exceeds it 98-fold or more (test_the_replay_fails_on_a_change_of_model_reward_or_observation).
+_RTOL, _ATOL = 1e-6, 1e-8
+_RESYNC = 10  # Steps between the recorded states, each the start of the next segment.
+_RECORDED_TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto')
+
+
+def _recorded_tasks(reference):
+  """The tasks with rollouts in `reference`: a task added since has none, and is not replayed."""
+  return sorted({key[:-len('_rewards')] for key in reference.files if key.endswith('_rewards')})
+
+
+def _replay(task_name, steps, states, change=None):
+  """Steps `task_name` as its reference rollout was recorded: task seed 3, action seed 5.
+
+  Contacts make a free rollout chaotic: a difference in the last place grows about 10-fold every
+  10 steps (MuJoCo 4.1.0 against the recording: from 1e-13 to 1e-4 relative within 100 steps). So
+  each segment of _RESYNC steps starts from the recorded state at its start (unless an episode
+  ended there, and the next one starts from its seed), and every difference is that of at most
+  _RESYNC steps.
+
+  Args:
+    task_name: A locogen_ant task.
+    steps: Control steps to take (episodes that end start again).
+    states: The recorded [qpos, qvel, sensordata] of every _RESYNC-th step.
+    change: Optional `change(env)`, called once the environment is loaded (a check's injected
+      change of model, reward or observation).
+
+  Returns:
+    The rewards of every step, and the states and observations of every _RESYNC-th step.
+  """
+  env = locogen_suite.load('locogen_ant', task_name, task_kwargs={'random': 3})
+  if change is not None:
+    change(env)
+  physics, rng = env.physics, np.random.RandomState(5)
+  nq, nv = physics.model.nq, physics.model.nv
+  env.reset()
+  rewards, replayed, observations = [], [], collections.defaultdict(list)
+  for step in range(steps):
+    time_step = env.step(rng.uniform(-1, 1, 8))
+    rewards.append(np.nan if time_step.reward is None else time_step.reward)
+    recorded = step % _RESYNC == _RESYNC - 1
+    if recorded:
+      data = physics.data
+      replayed.append(np.concatenate([data.qpos, data.qvel, data.sensordata]))
+      for key, value in time_step.observation.items():
+        observations[key].append(np.array(value, np.float64).ravel())
+    if time_step.last():
+      env.reset()
+    elif recorded:
+      state = states[step // _RESYNC]
+      physics.data.qpos[:], physics.data.qvel[:] = state[:nq], state[nq:nq + nv]
+      physics.forward()
+  return (np.array(rewards), np.array(replayed),
+          {key: np.array(values) for key, values in observations.items()})
+
+
+def _assert_replays(task_name, reference, recorded_observations, change=None):
+  """AssertionError unless `task_name` replays its reference rollout, to _RTOL and _ATOL."""
+  expected_rewards = reference[f'{task_name}_rewards']
+  expected_states = reference[f'{task_name}_states']
+  rewards, states, observations = _replay(task_name, len(expected_rewards), expected_states,
+                                          change)
+  # States first: a change of model shows there, one of reward only in the rewards.
+  np.testing.assert_allclose(states, expected_states, rtol=_RTOL, atol=_ATOL,
+                             err_msg=f'{task_name} states')
+  np.testing.assert_allclose(rewards, expected_rewards, rtol=_RTOL, atol=_ATOL,
+                             err_msg=f'{task_name} rewards')
+  prefix = f'{task_name}/'
+  for key in sorted(recorded_observations.files):
+    if key.startswith(prefix):
+      name = key[len(prefix):]
+      assert name in observations, f'{task_name} has no observation {name!r}'
+      np.testing.assert_allclose(observations[name], recorded_observations[key], rtol=_RTOL,
+                                 atol=_ATOL, err_msg=f'{task_name} observation {name}')
+
+
+def record_observations(path=_OBSERVATIONS):
+  """Records the observations of every replayed task to `path` (see the module docstring)."""
+  from agents import files  # pylint: disable=g-import-not-at-top
   reference = np.load(_DATA / 'reference_rollouts.npz')
-  for domain_name, task_name in locogen_suite.ALL_TASKS:
-    env = locogen_suite.load(domain_name, task_name, task_kwargs={'random': 3})
-    rng = np.random.RandomState(5)
-    env.reset()
-    rewards, states = [], []
-    for _ in range(len(reference[f'{task_name}_rewards'])):
-      time_step = env.step(rng.uniform(-1, 1, 8))
-      rewards.append(np.nan if time_step.reward is None else time_step.reward)
-      data = env.physics.data
-      states.append(np.concatenate([data.qpos, data.qvel, data.sensordata]))
-      if time_step.last():
-        env.reset()
-    np.testing.assert_array_equal(rewards, reference[f'{task_name}_rewards'], err_msg=task_name)
-    np.testing.assert_array_equal(np.array(states)[9::10], reference[f'{task_name}_states'],
-                                  err_msg=task_name)
+  arrays = {}
+  for task_name in _recorded_tasks(reference):
+    states = reference[f'{task_name}_states']
+    _, _, observations = _replay(task_name, len(reference[f'{task_name}_rewards']), states)
+    arrays.update({f'{task_name}/{key}': value for key, value in observations.items()})
+  with files.atomic_path(str(path)) as temporary:
+    np.savez(temporary, **arrays)
+
+
+def test_every_task_replays_the_rollouts_recorded_before():
+  # Rewards and states of every recorded task, as recorded with the old model file (and the old
+  # tolerances) before issue 10, and their observations as recorded since; to _RTOL and _ATOL.
+  reference = np.load(_DATA / 'reference_rollouts.npz')
+  recorded_observations = np.load(_OBSERVATIONS)
+  tasks = _recorded_tasks(reference)
+  assert set(_RECORDED_TASKS) <= set(tasks), tasks
+  assert {key.split('/')[0] for key in recorded_observations.files} == set(tasks)
+  for task_name in tasks:
+    _assert_replays(task_name, reference, recorded_observations)
+
+
+def _scale_reward(env):
+  get_reward = env.task.get_reward
+  env.task.get_reward = lambda physics: get_reward(physics) * (1 + 1e-4)
+
+
+def _scale_gear(env):
+  env.physics.model.actuator_gear[:, 0] *= 1 + 1e-4  # 150 -> 150.015.
+
+
+def _scale_observation(env):
+  get_observation = env.task.get_observation
+
+  def changed(physics):
+    observation = get_observation(physics)
+    observation['torso_velocity'] = observation['torso_velocity'] * (1 + 1e-4)
+    return observation
+  env.task.get_observation = changed
+
+
+@pytest.mark.parametrize('task_name', ['walk_pos_x', 'goto'])
+@pytest.mark.parametrize('change, fails', [
+    (_scale_reward, 'rewards'), (_scale_gear, 'states'),
+    (_scale_observation, 'observation torso_velocity')])
+def test_the_replay_fails_on_a_change_of_model_reward_or_observation(task_name, change, fails):
+  # The tolerance takes a new release's rounding, not a real change: 1e-4 of one quantity fails.
+  reference = np.load(_DATA / 'reference_rollouts.npz')
+  recorded_observations = np.load(_OBSERVATIONS)
+  with pytest.raises(AssertionError, match=f'{task_name} {fails}'):
+    _assert_replays(task_name, reference, recorded_observations, change)
 
 
 def test_shipped_assets_are_dm_controls():
