@@ -21,7 +21,7 @@ def command_velocity(environment):
 @dataclasses.dataclass(frozen=True)
 class TaskFacts:
   """What agents need to know of a task, read from the task itself (see `task_facts`)."""
-  command: str  # What the `command` observation holds: 'heading' or 'goal'.
+  command: str  # What the `command` observation holds: 'heading', 'goal' or 'velocity'.
   fixed_heading: object  # The world heading of a fixed-heading walk task, else None.
   goal_radius: object  # The success radius of a goal task, else None.
   control_timestep: float  # Seconds per agent step.
@@ -40,8 +40,15 @@ def task_facts(domain, task, task_kwargs=None):
 
 def observation_keys(facts, observation_spec):
   """All observations; a fixed-heading task leaves out the command, so that its policy (a
-  primitive) runs unchanged inside other tasks, where the command means something else."""
+  primitive) runs unchanged inside other tasks, where the command means something else.
+
+  A velocity command sees the torso's tilt (`observations.torso_gravity`) in place of its whole
+  orientation: its command is egocentric, so the world's yaw tells it nothing, and without it
+  what the policy learns along one world heading holds along all of them.
+  """
   keys = tuple(observation_spec)
   if facts.fixed_heading is not None:
     keys = tuple(k for k in keys if k != 'command')
+  if facts.command == 'velocity':
+    keys = tuple('torso_gravity' if k == 'torso_orientation' else k for k in keys)
   return keys

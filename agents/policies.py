@@ -277,6 +277,33 @@ class StopAtGoal:
     return self.policy.actions(dict(observation, command=command / length))
 
 
+class GoalVelocity:
+  """Runs a policy that follows a velocity command (the joystick task's) on goto.
+
+  Its command is the velocity towards the goal, as a share of the top speed: full speed farther
+  than `slow_distance` from the goal, slowing in proportion nearer, and zero within `radius`.
+  The policy itself stops and stands there: a zero command is one it was trained on.
+  """
+
+  def __init__(self, policy, radius, slow_distance):
+    self.policy = policy
+    self.radius = float(radius)
+    self.slow_distance = float(slow_distance)
+    self.metadata = policy.metadata
+
+  @property
+  def label(self):
+    return f'velocity to goal (stop within {self.radius:g} m, slow within {self.slow_distance:g} m)'
+
+  def __call__(self, time_step):
+    observation = time_step.observation
+    command = np.asarray(observation['command'], np.float64)
+    distance = np.linalg.norm(command, axis=-1, keepdims=True)
+    share = np.where(distance <= self.radius, 0.0,
+                     np.minimum(1.0, distance / self.slow_distance) / np.maximum(distance, 1e-9))
+    return self.policy.actions(dict(observation, command=command * share))
+
+
 PREVIOUS_ACTION = 'previous_action'
 
 
@@ -307,7 +334,7 @@ class PreviousAction:
 def wrappers(policy):
   """The labels of the wrappers around a loaded policy, outermost first (for reports)."""
   labels = []
-  while isinstance(policy, (StopAtGoal, PreviousAction)):
+  while isinstance(policy, (StopAtGoal, GoalVelocity, PreviousAction)):
     labels.append(policy.label)
     policy = policy.policy
   return labels
@@ -317,13 +344,18 @@ def load_network_policy(path, state, module_class):
   """The policy of a file written by `save_network_policy`, through the wrapper it records."""
   metadata = field(path, state, 'metadata', is_dict, 'a dict', default={})
   policy = PolicyFunction(build(path, state, module_class), metadata)
-  command = field(path, metadata, 'command', lambda v: v == 'direction',
-                  "'direction' or absent", default=None, where='metadata.')
+  command = field(path, metadata, 'command', lambda v: v in ('direction', 'goal_velocity'),
+                  "'direction', 'goal_velocity' or absent", default=None, where='metadata.')
   wrapped = policy
-  if command == 'direction':
+  if command is not None:
     radius = field(path, metadata, 'stop_radius', lambda v: is_number(v) and v >= 0,
                    'a finite radius >= 0 (m)', where='metadata.')
+  if command == 'direction':
     wrapped = StopAtGoal(policy, radius)
+  elif command == 'goal_velocity':
+    slow = field(path, metadata, 'slow_distance', lambda v: is_number(v) and v > 0,
+                 'a finite distance > 0 (m)', where='metadata.')
+    wrapped = GoalVelocity(policy, radius, slow)
   if PREVIOUS_ACTION in policy.obs_keys:
     wrapped = PreviousAction(wrapped, policy.action_size)
   return wrapped

@@ -4,10 +4,13 @@ Tasks:
   walk_pos_x, walk_neg_x, walk_pos_y, walk_neg_y: walk along a fixed world direction.
   walk: walk along a heading given as an argument, or drawn per episode.
   goto: walk to a goal point on the plane and stop there.
+  joystick: follow a commanded velocity that changes at random times, standing still included.
 
 Every task shares the same proprioceptive observations, so a primitive trained on one task runs
 unchanged inside another, and adds a two-element egocentric `command`: the unit vector of the
-commanded heading (walk tasks) or the vector to the goal (goto), both in the torso's yaw frame.
+commanded heading (walk tasks), the vector to the goal (goto) or the commanded velocity as a share
+of the top speed (joystick), all in the torso's yaw frame. A unit heading is a full-speed velocity
+command, so a joystick policy walks the walk tasks unchanged.
 """
 
 import collections
@@ -43,6 +46,17 @@ GOAL_RADIUS = 0.5  # Success: torso-to-goal horizontal distance at the end of th
 _APPROACH_SPEED = 1.5  # Speed towards the goal at which the approach term is 1.
 _PROXIMITY_MARGIN = 10.0  # Distance beyond the radius at which the proximity term reaches 0.
 _STILL_SPEED = 0.1  # Horizontal speeds below this count as standing still.
+
+# Joystick: long enough for several command changes an episode at the mean interval (s).
+_JOYSTICK_TIME_LIMIT = 20
+_CHANGE_INTERVAL = 3.0
+_STAND_PROBABILITY = 0.15  # Shares of the drawn commands that stand, and that go at top speed.
+_FULL_SPEED_PROBABILITY = 0.45
+_PUSH_INTERVAL = 5.0  # Mean seconds between pushes, where pushes are on.
+# Tracking margins: the error (m/s) at which each kernel has fallen to 0.1 is this share of the
+# commanded speed, so that standing still earns little of a slow command's reward too.
+_WIDE_MARGIN, _NARROW_MARGIN = 1.0, 0.3
+_MIN_MARGIN = 0.3  # The margins of a standing (or slow) command.
 
 # The torso's z-axis pointing below the horizon is a fall: the Ant cannot right itself.
 _FALLEN_UPRIGHT = 0.0
@@ -193,6 +207,22 @@ def walk_pos_y(**kwargs):
 def walk_neg_y(**kwargs):
   """Returns the Walk task along world -y."""
   return walk(heading=HEADINGS['walk_neg_y'], **kwargs)
+
+
+@SUITE.add('benchmarking')
+def joystick(top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
+             stand_probability=_STAND_PROBABILITY, full_speed_probability=_FULL_SPEED_PROBABILITY,
+             push_speed=0.0, push_interval=_PUSH_INTERVAL, fall_cost=0.0,
+             time_limit=_JOYSTICK_TIME_LIMIT, random=None, environment_kwargs=None):
+  """Returns the Joystick task: track a velocity command that changes at random times.
+
+  Pushes (`push_speed` m/s kicks, about 0.5 for a firm shove) are off by default.
+  """
+  task = Joystick(top_speed=top_speed, change_interval=change_interval,
+                  stand_probability=stand_probability,
+                  full_speed_probability=full_speed_probability, push_speed=push_speed,
+                  push_interval=push_interval, fall_cost=fall_cost, random=random)
+  return _environment(task, False, time_limit, environment_kwargs)
 
 
 @SUITE.add('benchmarking')
@@ -804,6 +834,166 @@ class Goto(_AntTask):
     shaped = (self._proximity.batch(distance) + arrived * self._still.batch(np.hypot(vx, vy)) +
               (1 - arrived) * self._approach.batch(towards))
     return _upright.batch(rollout_upright(qpos)) * shaped / 2
+
+
+class Joystick(_AntTask):
+  """Follow a velocity command on the plane that changes at random times.
+
+  Every `change_interval` seconds on average (exponentially distributed, as in MuJoCo Playground's
+  joystick tasks) a new command is drawn: a uniform heading, and a speed that is 0 (stand) with
+  `stand_probability`, `top_speed` with `full_speed_probability`, else uniform in [0, top_speed].
+  Reversals and sharp turns at full speed are therefore common. The `command` observation is the
+  commanded velocity divided by `top_speed`, in the torso's yaw frame.
+
+  reward = upright * (1 + 4 * track) / 5, where
+    upright: as in Walk;
+    track:   the mean of two gaussian kernels of the error |v - v_cmd| (horizontal, m/s), which
+             fall to 0.1 at an error of 1.0 and 0.3 times the commanded speed (at least 0.3 m/s).
+             Scaled by the command, standing still earns at most 0.1 of the track term of any
+             command but a standing one, so that a slow command cannot be met by standing
+             (the trap of a fixed, wide kernel); the narrow kernel keeps pushing towards the
+             exact velocity. Tracking exactly earns 1, standing upright 0.2 and more.
+  The step that falls earns -`fall_cost` instead, as in Walk.
+
+  With `push_speed` > 0 the torso is kicked, every `push_interval` seconds on average, by a
+  horizontal velocity of that size in a uniform direction.
+  """
+
+  COMMAND = 'velocity'
+
+  def __init__(self, top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
+               stand_probability=_STAND_PROBABILITY,
+               full_speed_probability=_FULL_SPEED_PROBABILITY, push_speed=0.0,
+               push_interval=_PUSH_INTERVAL, fall_cost=0.0, random=None):
+    """Initializes a Joystick task.
+
+    Args:
+      top_speed: The largest commanded speed (m/s): the top of the walk reward's range.
+      change_interval: Mean seconds between command changes; inf keeps the first command.
+      stand_probability: Share of drawn commands that are zero.
+      full_speed_probability: Share of drawn commands at `top_speed`.
+      push_speed: Size (m/s) of the random horizontal kicks; 0 turns them off.
+      push_interval: Mean seconds between kicks.
+      fall_cost: Non-negative penalty: the reward of the step on which the Ant falls.
+      random: Optional seed or `numpy.random.RandomState`.
+    """
+    for name, value in (('top_speed', top_speed), ('change_interval', change_interval),
+                        ('push_interval', push_interval)):
+      if np.ndim(value) != 0 or np.asarray(value).dtype.kind not in 'iuf' or not value > 0:
+        raise ValueError(f'{name} must be a positive number, got {value!r}.')
+    for name, value in (('push_speed', push_speed), ('fall_cost', fall_cost)):
+      _check_finite(name, value)
+      if np.ndim(value) != 0 or value < 0:
+        raise ValueError(f'{name} must be >= 0, got {value!r}.')
+    for name, value in (('stand_probability', stand_probability),
+                        ('full_speed_probability', full_speed_probability)):
+      _check_finite(name, value)
+      if np.ndim(value) != 0 or not 0 <= value <= 1:
+        raise ValueError(f'{name} must be a number in [0, 1], got {value!r}.')
+    if stand_probability + full_speed_probability > 1:
+      raise ValueError(f'stand_probability + full_speed_probability must be at most 1, got '
+                       f'{stand_probability!r} + {full_speed_probability!r}.')
+    self._top_speed = float(top_speed)
+    # Per control step: the chance that the command changes, and that a push comes.
+    self._change_chance = _CONTROL_TIMESTEP / float(change_interval)
+    self._push_chance = _CONTROL_TIMESTEP / float(push_interval)
+    self._stand_probability = float(stand_probability)
+    self._full_speed_probability = float(full_speed_probability)
+    self._push_speed = float(push_speed)
+    self._fall_cost = float(fall_cost)
+    self.set_command((0.0, 0.0))
+    super().__init__(random=random)
+
+  @property
+  def top_speed(self):
+    return self._top_speed
+
+  @property
+  def velocity_command(self):
+    """The commanded velocity (vx, vy) in the world frame, m/s."""
+    return self._command.copy()
+
+  def set_command(self, velocity):
+    """Commands the world-frame velocity (vx, vy) in m/s, up to `top_speed` in size.
+
+    The next random change comes as drawn; an evaluation that sets its own commands builds the
+    task with `change_interval=inf`.
+    """
+    _check_finite('velocity', velocity)
+    velocity = np.array(velocity, np.float64)
+    if velocity.shape != (2,):
+      raise ValueError(f'velocity must be (vx, vy), got shape {velocity.shape}.')
+    speed = math.hypot(*velocity)
+    if speed > self._top_speed * (1 + 1e-9):
+      raise ValueError(f'velocity must be at most top_speed={self._top_speed:g} m/s in size, '
+                       f'got {speed:g}.')
+    self._command = velocity
+    self._scaled_command = velocity / self._top_speed
+    wide, narrow = (max(_MIN_MARGIN, share * speed) for share in (_WIDE_MARGIN, _NARROW_MARGIN))
+    self._wide = rewards.make_tolerance(margin=wide, value_at_margin=0.1, sigmoid='gaussian')
+    self._narrow = rewards.make_tolerance(margin=narrow, value_at_margin=0.1, sigmoid='gaussian')
+
+  def _draw_command(self):
+    choice, heading, share = self.random.uniform(size=3)
+    speed = (0.0 if choice < self._stand_probability else
+             self._top_speed if choice < self._stand_probability + self._full_speed_probability
+             else share * self._top_speed)
+    angle = (2 * heading - 1) * np.pi
+    self.set_command((speed * math.cos(angle), speed * math.sin(angle)))
+
+  def initialize_episode(self, physics):
+    """Starts from rest, as every Ant task does, with a drawn command."""
+    super().initialize_episode(physics)
+    self._draw_command()
+
+  def before_step(self, action, physics):
+    super().before_step(action, physics)
+    # Nothing is drawn without pushes, so their argument leaves the episodes of a seed alone.
+    if self._push_speed and self.random.uniform() < self._push_chance:
+      angle = self.random.uniform(-np.pi, np.pi)
+      physics.data.qvel[:2] += self._push_speed * np.array([math.cos(angle), math.sin(angle)])
+
+  def after_step(self, physics):
+    if self.random.uniform() < self._change_chance:
+      self._draw_command()
+
+  def command(self, physics):
+    """The commanded velocity over `top_speed`, in the torso's yaw frame."""
+    return physics.egocentric(self._scaled_command)
+
+  def rollout_command(self, qpos, orientation, goal):
+    del qpos, goal
+    return to_yaw_frame(orientation, np.broadcast_to(self._scaled_command,
+                                                     orientation.shape[:-1] + (2,)))
+
+  def command_velocity(self, physics):
+    """Speed along the command and across it; for a standing command, 0 and the whole speed."""
+    vx, vy = physics.horizontal_velocity()
+    cx, cy = self._command.tolist()
+    speed = math.hypot(cx, cy)
+    if not speed:
+      return 0.0, math.hypot(vx, vy)
+    return physics.velocity_along(cx / speed, cy / speed)
+
+  def get_reward(self, physics):
+    if self._fall_cost and physics.has_fallen():
+      return -self._fall_cost
+    vx, vy = physics.horizontal_velocity()
+    cx, cy = self._command.tolist()
+    error = math.hypot(vx - cx, vy - cy)
+    track = (self._wide(error) + self._narrow(error)) / 2
+    return _upright_reward(physics) * (1 + 4 * track) / 5
+
+  def rollout_reward(self, qpos, qvel, sensordata, goal=None):
+    """`get_reward` for batches of states under the current command (see Walk's)."""
+    del sensordata, goal
+    error = np.hypot(qvel[..., 0] - self._command[0], qvel[..., 1] - self._command[1])
+    track = (self._wide.batch(error) + self._narrow.batch(error)) / 2
+    upright = rollout_upright(qpos)
+    reward = _upright.batch(upright) * (1 + 4 * track) / 5
+    if self._fall_cost:
+      reward = np.where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
+    return reward
 
 
 def rollout_upright(qpos):

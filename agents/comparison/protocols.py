@@ -4,7 +4,9 @@ Every method runs the same seeded episodes. A protocol names the goto task argum
 episodes and, where the goal moves, how: `directions` spreads the episodes over goals
 `goal_distance` metres away along those world directions; `jumps` moves the goal at those times
 (s) to a new point 1-8 m from the ant; `carrot` keeps the goal `goal_distance` metres ahead of the
-ant along its direction, so that the controller walks a heading.
+ant along its direction, so that the controller walks a heading. `turns` turn the carrot at
+`change_at` seconds by each of those angles; `stop` instead puts the goal where the ant is then,
+and leaves it there, so that the controller must stop from full speed and stand.
 """
 
 import dataclasses
@@ -14,6 +16,7 @@ import numpy as np
 
 HEADINGS = tuple(np.radians(np.arange(0, 360, 15)))
 COMPASS = tuple(np.radians(np.arange(0, 360, 45)))
+TURNS = tuple(np.radians([90, -90, 135, -135, 180, -180]))  # Either way: the gait is not even.
 _JUMP_DISTANCE = (1.0, 8.0)  # Metres from the ant to the goal after a jump.
 
 
@@ -26,6 +29,9 @@ class Protocol:
   goal_distance: float = 5.0  # Metres, with `directions`.
   jumps: tuple = ()  # Times (s) at which the goal jumps.
   carrot: bool = False
+  change_at: float = None  # Seconds: when the carrot turns by each of `turns`, or stops.
+  turns: tuple = ()  # Angles (radians) the carrot's direction turns by at `change_at`.
+  stop: bool = False  # At `change_at`, the goal moves to the ant and stays.
 
   @property
   def goto_rows(self):
@@ -44,6 +50,14 @@ PROTOCOLS = (
     Protocol('headings', 'walk along each of 24 headings (every 15 degrees) for 10 s, driven by a '
              'goal kept 5 m ahead of the ant along the heading.',
              task_kwargs=(('time_limit', 10.0),), directions=HEADINGS, carrot=True),
+    Protocol('turn', 'walk 3 s along each of 24 headings (a carrot, as in headings), then the '
+             'heading turns by 90, 135 or 180 degrees either way for 3 s more.',
+             task_kwargs=(('time_limit', 6.0),), directions=HEADINGS, carrot=True,
+             change_at=3.0, turns=TURNS),
+    Protocol('stand', 'walk 3 s along each of 24 headings (a carrot), then the goal is put '
+             'where the ant is and stays there for 4 s: stop and stand.',
+             task_kwargs=(('time_limit', 7.0),), directions=HEADINGS, carrot=True,
+             change_at=3.0, stop=True),
 )
 BY_NAME = {protocol.name: protocol for protocol in PROTOCOLS}
 ROWS = tuple(BY_NAME)
@@ -76,11 +90,18 @@ def _jumps(times, control_timestep, seed):
   return jump
 
 
-def _carrot(heading, distance):
-  direction = distance * _unit(heading)
+def _carrot(heading, distance, change_step=None, turn=0.0, stop=False):
+  """Keeps the goal `distance` ahead along `heading`; from `change_step` on, along
+  `heading + turn`, or (with `stop`) fixed where the ant was at that step."""
+  before, after = distance * _unit(heading), distance * _unit(heading + turn)
 
-  def before_step(env, unused_step):
-    env.physics.set_goal_position(env.physics.torso_position()[:2] + direction)
+  def before_step(env, step):
+    if change_step is None or step < change_step:
+      env.physics.set_goal_position(env.physics.torso_position()[:2] + before)
+    elif not stop:
+      env.physics.set_goal_position(env.physics.torso_position()[:2] + after)
+    elif step == change_step:
+      env.physics.set_goal_position(env.physics.torso_position()[:2])
   return before_step
 
 
@@ -92,6 +113,15 @@ def episodes_of(name, episodes, seed, control_timestep):
   """
   protocol = get(name)
   kwargs = dict(protocol.task_kwargs)
+  if protocol.change_at is not None:
+    change_step = int(round(protocol.change_at / control_timestep))
+    turns = protocol.turns or (0.0,)
+    pairs = [(a, t) for a in protocol.directions for t in turns]
+    per = math.ceil(episodes / len(pairs))
+    return [(dict(kwargs, goal=tuple(float(x) for x in protocol.goal_distance * _unit(a))),
+             _carrot(a, protocol.goal_distance, change_step, t, protocol.stop),
+             (float(a), float(t)) if protocol.turns else float(a))
+            for a, t in pairs for _ in range(per)]
   if protocol.directions:
     per = math.ceil(episodes / len(protocol.directions))
     return [(dict(kwargs, goal=tuple(float(x) for x in protocol.goal_distance * _unit(a))),
@@ -101,6 +131,51 @@ def episodes_of(name, episodes, seed, control_timestep):
     return [(kwargs, _jumps(protocol.jumps, control_timestep, [seed, i, 1]), None)
             for i in range(episodes)]
   return [(kwargs, None, None)] * episodes
+
+
+def speed_along(path, direction, control_timestep, window):
+  """[T + 1 - window] speeds (m/s) along world `direction` (radians), each the torso's
+  displacement over `window` steps: the gait's sway within a stride averages out."""
+  path = np.asarray(path)
+  displacement = (path[window:] - path[:-window]) @ _unit(direction)
+  return displacement / (window * control_timestep)
+
+
+def change_metrics(path, protocol, label, control_timestep):
+  """What a turn or stop episode measures after the change at `protocol.change_at`.
+
+  turn: speed_before (m/s along the old heading over the second before the change), and
+  recovery_time (s from the change until the speed along the new heading, over 0.5 s windows,
+  first reaches 90 % of speed_before; None if it never does).
+  stop: stop_time (s from the change until the horizontal speed, over 0.25 s windows, stays at
+  or below 0.05 m/s to the end; None if it never does) and final_speed (m/s, the last second).
+  """
+  path = np.asarray(path)
+  change = int(round(protocol.change_at / control_timestep))
+  second = int(round(1 / control_timestep))
+  if len(path) <= change + 1:  # It fell before the change.
+    return ({'speed_before': None, 'recovery_time': None} if protocol.turns else
+            {'stop_time': None, 'final_speed': None})
+  if protocol.turns:
+    heading, turn = label
+    before = float(np.dot(path[change] - path[change - second], _unit(heading)))
+    window = second // 2
+    after = speed_along(path[change:], heading + turn, control_timestep, window)
+    reached = np.flatnonzero(after >= 0.9 * before) if before > 0 else np.array([])
+    # A window ending at step k + window: the speed is reached by then.
+    recovery = float((reached[0] + window) * control_timestep) if reached.size else None
+    return {'speed_before': before, 'recovery_time': recovery}
+  window = second // 4
+  speeds = np.linalg.norm(path[change + window:] - path[change:-window], axis=1) / (
+      window * control_timestep)
+  moving = np.flatnonzero(speeds > 0.05)
+  if not moving.size:
+    stop_time = 0.0
+  elif moving[-1] + 1 < len(speeds):  # Still from the window after the last moving one.
+    stop_time = float((moving[-1] + 1 + window) * control_timestep)
+  else:
+    stop_time = None
+  return {'stop_time': stop_time, 'final_speed': float(np.linalg.norm(path[-1] - path[-1 - second]))}
 
 
 def heading_error(path, heading):

@@ -17,6 +17,7 @@ import locogen_suite
 
 # The goto rows, over which the fall rate is counted.
 GOTO_ROWS = tuple(p.name for p in protocols.PROTOCOLS if p.goto_rows)
+STAND_TIME = 2.0  # Seconds within which the stand row asks the ant to be still.
 
 
 def load(policy_path):
@@ -63,16 +64,22 @@ def run_row(controller, row, episodes, seed, domain='locogen_ant'):
       else:  # It fell before the last jump.
         leg = {'time_to_reach': None, 'path_efficiency': 0.0}
       result.update(time_to_reach=leg['time_to_reach'], path_efficiency=leg['path_efficiency'])
-    if protocol.carrot:
+    if protocol.change_at is not None:
+      result.update(protocols.change_metrics(result['path'], protocol, label, timestep))
+    elif protocol.carrot:
       result['heading_error'] = protocols.heading_error(result['path'], label)
     records.append(result)
   for env in envs.values():
     env.close()
   metrics = evaluate.summarize(records)
-  if protocol.carrot:
+  if protocol.turns:
+    metrics.update(_turn_metrics(records))
+  elif protocol.stop:
+    metrics.update(_stand_metrics(records))
+  elif protocol.carrot:
     metrics.update(_heading_metrics(records, protocol.directions))
   keep = ('label', 'success', 'final_distance', 'start_distance', 'fell', 'speed',
-          'heading_error')
+          'heading_error', 'speed_before', 'recovery_time', 'stop_time', 'final_speed')
   paths = [r['path'][::5].round(3).tolist() for r in records]
   return metrics, [dict({k: r[k] for k in keep if k in r}, path=p)
                    for r, p in zip(records, paths)]
@@ -97,6 +104,28 @@ def _heading_metrics(records, headings):
       error_deg_between_primitive_headings=float(np.mean([error[h] for h in between])),
       speed_by_heading_deg={int(round(np.degrees(h))): v for h, v in speed.items()},
       error_deg_by_heading_deg={int(round(np.degrees(h))): v for h, v in error.items()})
+
+
+def _turn_metrics(records):
+  """The share of turns after which the speed along the new heading came back to 90 %, and how
+  long that took (mean and worst, over those)."""
+  times = [r['recovery_time'] for r in records if r['recovery_time'] is not None]
+  return dict(recovery_rate=len(times) / len(records),
+              mean_recovery_time=float(np.mean(times)) if times else None,
+              max_recovery_time=float(np.max(times)) if times else None,
+              mean_speed_before=float(np.mean([r['speed_before'] for r in records
+                                               if r['speed_before'] is not None] or [np.nan])))
+
+
+def _stand_metrics(records):
+  """The share of episodes still (<= 0.05 m/s) within STAND_TIME of the stop and not fallen."""
+  still = [not r['fell'] and r['stop_time'] is not None and r['stop_time'] <= STAND_TIME
+           for r in records]
+  stops = [r['stop_time'] for r in records if r['stop_time'] is not None]
+  finals = [r['final_speed'] for r in records if r['final_speed'] is not None]
+  return dict(stand_rate=float(np.mean(still)),
+              mean_stop_time=float(np.mean(stops)) if stops else None,
+              mean_final_speed=float(np.mean(finals)) if finals else None)
 
 
 def job(args):
@@ -171,8 +200,9 @@ def table(results, costs, names=None):
   names = names or {}
   lines = ['| method | train success | train final dist (m) | train time to reach (s) | '
            'train path eff. | far success | compass success | moving success | fall rate (all '
-           'goto rows) | heading speed (m/s) | heading error (deg) | cost (us/step) |',
-           '|' + '---|' * 12]
+           'goto rows) | heading speed (m/s) | heading error (deg) | turn falls | turn recovery '
+           '(s) | stand within 2 s | cost (us/step) |',
+           '|' + '---|' * 15]
   for method, rows in results.items():
     goto = [rows[r] for r in GOTO_ROWS if r in rows]
     falls = (sum(m['fall_rate'] * m['episodes'] for m in goto) / sum(m['episodes'] for m in goto)
@@ -185,7 +215,8 @@ def table(results, costs, names=None):
         fmt(get('compass', 'success_rate'), '.0%'), fmt(get('moving', 'success_rate'), '.0%'),
         fmt(falls, '.1%'), fmt(get('headings', 'mean_speed')),
         fmt(get('headings', 'mean_heading_error_deg'), '.1f'),
-        fmt(costs.get(method), '.0f')]) + ' |')
+        fmt(get('turn', 'fall_rate'), '.1%'), fmt(get('turn', 'mean_recovery_time')),
+        fmt(get('stand', 'stand_rate'), '.0%'), fmt(costs.get(method), '.0f')]) + ' |')
   return '\n'.join(lines)
 
 

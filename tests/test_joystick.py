@@ -1,0 +1,275 @@
+"""The joystick task (a velocity command that changes mid-episode), and what drives goto with it."""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+import locogen_suite
+from agents import checkpointing
+from agents import command_to_goto
+from agents import networks
+from agents import policies
+from agents.comparison import protocols
+from locogen_suite import locogen_ant
+
+_TOP = 3.0
+
+
+def _env(seed=0, **kwargs):
+  return locogen_suite.load('locogen_ant', 'joystick', task_kwargs=dict(kwargs, random=seed))
+
+
+def _set_velocity(physics, velocity, quat=(1.0, 0.0, 0.0, 0.0)):
+  physics.data.qpos[2] = 0.75
+  physics.data.qpos[3:7] = quat
+  physics.data.qvel[:] = 0.0
+  physics.data.qvel[:2] = velocity
+  mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+
+
+def _commands(env, steps, action=None):
+  """The world commands of `steps` control steps (episodes restart as they end)."""
+  env.reset()
+  action = np.zeros(8) if action is None else action
+  commands = []
+  for _ in range(steps):
+    if env.step(action).last():
+      env.reset()
+    commands.append(env.task.velocity_command)
+  return np.array(commands)
+
+
+def test_the_command_changes_several_times_an_episode_with_reversals_and_stands():
+  env = _env(seed=1)
+  commands = _commands(env, 4000)  # 200 s: ten 20 s episodes' worth.
+  changes = np.flatnonzero(np.any(np.diff(commands, axis=0) != 0, axis=1))
+  # A mean of 3 s between changes: about 67 in 200 s.
+  assert 45 <= len(changes) <= 95
+  speeds = np.linalg.norm(commands[changes + 1], axis=1)
+  assert 0.05 <= np.mean(speeds == 0) <= 0.3  # Stand commands.
+  assert 0.3 <= np.mean(np.isclose(speeds, _TOP)) <= 0.6  # Full speed.
+  assert speeds.max() <= _TOP + 1e-9
+  before, after = commands[changes], commands[changes + 1]
+  moving = (np.linalg.norm(before, axis=1) > 2.5) & (np.linalg.norm(after, axis=1) > 2.5)
+  cosine = np.sum(before * after, axis=1)[moving] / (
+      np.linalg.norm(before[moving], axis=1) * np.linalg.norm(after[moving], axis=1))
+  assert np.sum(cosine < -0.7) >= 3  # Reversals at (nearly) full speed.
+
+
+def test_the_command_observation_is_the_velocity_over_top_speed_in_the_yaw_frame():
+  env = _env()
+  env.reset()
+  env.task.set_command((0.0, 1.5))
+  yaw = 0.6
+  quat = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+  _set_velocity(env.physics, (0.0, 0.0), quat)
+  expected = 0.5 * np.array([math.cos(math.pi / 2 - yaw), math.sin(math.pi / 2 - yaw)])
+  np.testing.assert_allclose(env.task.get_observation(env.physics)['command'], expected,
+                             atol=1e-12)
+
+
+def test_tracking_earns_one_and_standing_never_meets_a_moving_command():
+  env = _env()
+  env.reset()
+  for command in [(3.0, 0.0), (0.0, -1.0), (0.3, 0.4), (0.0, 0.0)]:
+    env.task.set_command(command)
+    _set_velocity(env.physics, command)
+    assert env.task.get_reward(env.physics) == pytest.approx(1.0)
+    if any(command):
+      # The trap of a wide kernel: standing still must earn little of a moving command's reward.
+      _set_velocity(env.physics, (0.0, 0.0))
+      assert env.task.get_reward(env.physics) <= 0.2 + 0.8 * 0.1 + 1e-9, command
+  # Nearer is better, and the right speed in the wrong direction is not rewarded.
+  env.task.set_command((3.0, 0.0))
+  rewards = []
+  for vx in (0.0, 1.0, 2.0, 2.5, 2.9):
+    _set_velocity(env.physics, (vx, 0.0))
+    rewards.append(env.task.get_reward(env.physics))
+  assert np.all(np.diff(rewards) > 0)
+  _set_velocity(env.physics, (-3.0, 0.0))
+  assert env.task.get_reward(env.physics) == pytest.approx(0.2, abs=1e-3)
+
+
+def test_rollout_twins_equal_the_step_functions_under_changing_commands():
+  env = _env(seed=2)
+  rng = np.random.default_rng(0)
+  env.reset()
+  physics = env.physics
+  for _ in range(30):
+    env.task.set_command(rng.uniform(-2.1, 2.1, 2))
+    physics.data.qpos[3:] = rng.normal(size=physics.model.nq - 3)
+    physics.data.qvel[:] = rng.normal(scale=2.0, size=physics.model.nv)
+    mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+    qpos, qvel = physics.data.qpos[None].copy(), physics.data.qvel[None].copy()
+    assert env.task.rollout_reward(qpos, qvel, None)[0] == pytest.approx(
+        env.task.get_reward(physics), abs=1e-9)
+    observation = env.task.rollout_observation(qpos, qvel)
+    for key, value in env.task.get_observation(physics).items():
+      np.testing.assert_allclose(observation[key][0], value, atol=1e-9, err_msg=key)
+
+
+def test_fall_cost_is_the_reward_of_the_step_that_falls():
+  env = _env(fall_cost=5.0)
+  env.reset()
+  env.task.set_command((1.0, 0.0))
+  _set_velocity(env.physics, (1.0, 0.0), quat=(0.0, 1.0, 0.0, 0.0))  # Upside down.
+  assert env.task.get_reward(env.physics) == -5.0
+  qpos, qvel = env.physics.data.qpos[None], env.physics.data.qvel[None]
+  assert env.task.rollout_reward(qpos, qvel, None)[0] == -5.0
+
+
+def test_pushes_kick_the_torso_and_are_off_by_default():
+  # Without pushes nothing more is drawn: the same commands as before pushes existed.
+  np.testing.assert_array_equal(_commands(_env(seed=4), 300), _commands(_env(seed=4), 300))
+  env = _env(seed=4, push_speed=1.0, push_interval=0.05)  # A push every step.
+  env.reset()
+  before = env.physics.data.qvel[:2].copy()
+  env.task.before_step(np.zeros(8), env.physics)
+  assert np.linalg.norm(env.physics.data.qvel[:2] - before) == pytest.approx(1.0)
+  quiet = _env(seed=4)
+  quiet.reset()
+  before = quiet.physics.data.qvel[:2].copy()
+  quiet.task.before_step(np.zeros(8), quiet.physics)
+  np.testing.assert_array_equal(quiet.physics.data.qvel[:2], before)
+
+
+@pytest.mark.parametrize('kwargs,message', [
+    ({'top_speed': 0}, 'top_speed must be a positive number'),
+    ({'change_interval': -1.0}, 'change_interval must be a positive number'),
+    ({'change_interval': 'often'}, 'change_interval must be a positive number'),
+    ({'push_speed': -0.5}, 'push_speed must be >= 0'),
+    ({'push_speed': float('nan')}, 'push_speed must be finite'),
+    ({'stand_probability': 1.5}, r'stand_probability must be a number in \[0, 1\]'),
+    ({'stand_probability': 0.6, 'full_speed_probability': 0.6}, 'must be at most 1'),
+    ({'fall_cost': -1.0}, 'fall_cost must be >= 0'),
+])
+def test_bad_arguments_are_refused_by_name(kwargs, message):
+  with pytest.raises(ValueError, match=message):
+    _env(**kwargs)
+
+
+def test_set_command_refuses_bad_velocities():
+  env = _env()
+  for velocity, message in [((4.0, 0.0), 'at most top_speed'), ((1.0,), r'\(vx, vy\)'),
+                            ((float('inf'), 0.0), 'finite')]:
+    with pytest.raises(ValueError, match=message):
+      env.task.set_command(velocity)
+
+
+def test_an_infinite_change_interval_keeps_the_first_command():
+  commands = _commands(_env(seed=5, change_interval=float('inf'), time_limit=1000), 400)
+  assert len(np.unique(commands, axis=0)) == 1
+
+
+def test_its_policies_see_the_tilt_not_the_yaw():
+  from agents import environments  # pylint: disable=g-import-not-at-top
+  facts = environments.task_facts('locogen_ant', 'joystick')
+  keys = environments.observation_keys(facts, _env().observation_spec())
+  assert 'torso_gravity' in keys and 'torso_orientation' not in keys and 'command' in keys
+
+
+# ---------------------------------------------------------------------------------------------
+# Driving goto with a velocity command.
+
+
+class _Recorder:
+  """A PolicyFunction stand-in that records the commands it is given."""
+  metadata = {}
+  action_size = 8
+
+  def __init__(self):
+    self.commands = []
+
+  def actions(self, observation):
+    self.commands.append(np.array(observation['command']))
+    return np.zeros(8)
+
+
+def _time_step(command):
+  from dm_env import restart  # pylint: disable=g-import-not-at-top
+  return restart({'command': np.array(command, np.float64)})
+
+
+def test_goal_velocity_is_full_speed_far_slower_near_and_zero_at_the_goal():
+  recorder = _Recorder()
+  policy = policies.GoalVelocity(recorder, radius=0.5, slow_distance=2.0)
+  for goal in [(6.0, 0.0), (0.0, -2.0), (1.0, 0.0), (0.3, 0.3), (0.0, 0.0)]:
+    policy(_time_step(goal))
+  far, edge, near, inside, at = recorder.commands
+  np.testing.assert_allclose(far, (1.0, 0.0))
+  np.testing.assert_allclose(edge, (0.0, -1.0))
+  np.testing.assert_allclose(near, (0.5, 0.0))
+  np.testing.assert_array_equal(inside, (0.0, 0.0))
+  np.testing.assert_array_equal(at, (0.0, 0.0))
+
+
+def _joystick_policy_file(path, task='joystick'):
+  env = _env()
+  from agents import environments  # pylint: disable=g-import-not-at-top
+  keys = environments.observation_keys(environments.task_facts('locogen_ant', 'joystick'),
+                                       env.observation_spec())
+  config = networks.NetworkConfig(obs_keys=keys,
+                                  obs_dim=networks.observation_size(env.observation_spec(), keys),
+                                  action_dim=8, hidden=(8,), activation='tanh')
+  policies.save_policy(path, networks.GaussianPolicy(config), metadata={'task': task})
+
+
+def test_command_to_goto_writes_a_goal_velocity_controller(tmp_path):
+  source, out = tmp_path / 'joystick.pt', tmp_path / 'goto.pt'
+  _joystick_policy_file(source)
+  command_to_goto.write(source, out, slow_distance=1.5)
+  policy = policies.load_policy(out)
+  assert isinstance(policy, policies.GoalVelocity)
+  assert (policy.radius, policy.slow_distance) == (locogen_suite.GOAL_RADIUS, 1.5)
+  assert isinstance(policies.load_policy(source), policies.PolicyFunction)  # Unchanged.
+  goto = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  time_step = goto.reset()
+  assert goto.action_spec().shape == policy(time_step).shape
+
+
+def test_command_to_goto_refuses_what_is_not_a_joystick_policy(tmp_path):
+  walk = tmp_path / 'walk.pt'
+  _joystick_policy_file(walk, task='walk')
+  with pytest.raises(checkpointing.CheckpointError, match='needs a policy of the joystick task'):
+    command_to_goto.write(walk, tmp_path / 'out.pt')
+  with pytest.raises(checkpointing.CheckpointError, match='already runs through'):
+    command_to_goto.write('walk_flat', tmp_path / 'out.pt')
+  with pytest.raises(ValueError, match='slow_distance must be a positive number'):
+    command_to_goto.write(walk, tmp_path / 'out.pt', slow_distance=0)
+
+
+# ---------------------------------------------------------------------------------------------
+# The turn and stand rows of compare.
+
+
+def test_turn_and_stand_rows_cover_every_heading_and_turn():
+  turn = protocols.episodes_of('turn', 100, 0, 0.05)
+  assert len(turn) == 24 * 6 and len({label for _, _, label in turn}) == 144
+  stand = protocols.episodes_of('stand', 100, 0, 0.05)
+  assert len(stand) == 120 and len({label for _, _, label in stand}) == 24
+
+
+def test_change_metrics_measure_recovery_and_stopping():
+  dt = 0.05
+  turn = protocols.get('turn')
+  t = np.arange(121) * dt
+  # 2 m/s along +x for 3 s, then 2 m/s along +y at once: recovered by the first full window.
+  path = np.where(t[:, None] <= 3.0, np.stack([2 * t, 0 * t], 1),
+                  np.stack([6 + 0 * t, 2 * (t - 3)], 1))
+  metrics = protocols.change_metrics(path, turn, (0.0, math.pi / 2), dt)
+  assert metrics['speed_before'] == pytest.approx(2.0)
+  assert metrics['recovery_time'] == pytest.approx(0.5)
+  # Never turning: never recovered.
+  straight = np.stack([2 * t, 0 * t], 1)
+  assert protocols.change_metrics(straight, turn, (0.0, math.pi / 2), dt)['recovery_time'] is None
+  stand = protocols.get('stand')
+  t = np.arange(141) * dt
+  # Slowing linearly from 2 m/s to rest over 1 s after the change at 3 s, then still.
+  x = np.where(t <= 3, 2 * t, np.where(t <= 4, 6 + 2 * (t - 3) - (t - 3) ** 2, 7.0))
+  metrics = protocols.change_metrics(np.stack([x, 0 * x], 1), stand, 0.0, dt)
+  assert 0.8 <= metrics['stop_time'] <= 1.3
+  assert metrics['final_speed'] == pytest.approx(0.0)
+  walking = np.stack([2 * t, 0 * t], 1)
+  assert protocols.change_metrics(walking, stand, 0.0, dt)['stop_time'] is None
