@@ -1,0 +1,100 @@
+r"""The learning curve of a joystick run on goto: success, speed and falls against steps and time.
+
+  python benchmarks/snapshot_curve.py --snapshots=runs/joystick_snapshots \
+      [--episodes=20] [--out=results/joystick/curve]
+
+--snapshots holds copies of a run's policy.pt taken while it trained, each named
+policy_uUPDATES_WALLs.pt (runs/snapshot.sh in README's recipe names them so). Each is driven on
+goto through `policies.GoalVelocity` (agents/command_to_goto.py) and run on compare's rows
+`train` (--episodes goals) and `headings` (one episode per heading), the same seeded episodes for
+every snapshot. It writes OUT.json and OUT.png: goto success, mean heading speed and the fall
+rate over both rows, against environment steps and against wall time.
+"""
+
+import json
+import multiprocessing as mp
+import os
+import re
+import sys
+import tempfile
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from absl import app  # pylint: disable=g-import-not-at-top
+from absl import flags
+
+from agents import command_to_goto
+from agents import files
+from agents.comparison import runner
+
+flags.DEFINE_string('snapshots', None, 'Folder of policy_uUPDATES_WALLs.pt files.', required=True)
+flags.DEFINE_integer('episodes', 20, 'Goals of the train row per snapshot.', lower_bound=1)
+flags.DEFINE_integer('steps_per_update', 64 * 64, 'Environment steps per learner update (PPO: '
+                     'rollout_length x num_envs).', lower_bound=1)
+flags.DEFINE_string('out', 'results/joystick/curve', 'Path of OUT.json and OUT.png, no suffix.')
+flags.DEFINE_integer('workers', 2, 'Processes.', lower_bound=1)
+FLAGS = flags.FLAGS
+
+_NAME = re.compile(r'policy_u(\d+)_(\d+)s\.pt$')
+
+
+def _point(args):
+  path, episodes = args
+  with tempfile.TemporaryDirectory() as folder:
+    goto = os.path.join(folder, 'goto.pt')
+    command_to_goto.write(path, goto)
+    train, _ = runner.run_row(goto, 'train', episodes, seed=0)
+    headings, _ = runner.run_row(goto, 'headings', 24, seed=0)
+  falls = (train['fall_rate'] * train['episodes'] + headings['fall_rate'] * headings['episodes'])
+  return {'success': train['success_rate'], 'heading_speed': headings['mean_speed'],
+          'fall_rate': falls / (train['episodes'] + headings['episodes'])}
+
+
+def _plot(points, path):
+  import matplotlib  # pylint: disable=g-import-not-at-top
+  matplotlib.use('Agg')
+  import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
+  fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharey='col')
+  for row, (x_key, x_label, scale) in enumerate((('steps', 'environment steps (M)', 1e-6),
+                                                 ('wall_seconds', 'wall time (min)', 1 / 60))):
+    x = [p[x_key] * scale for p in points]
+    for ax, key, label in zip(axes[row], ('success', 'heading_speed', 'fall_rate'),
+                              ('goto success (train row)', 'heading speed (m/s)',
+                               'falls (train + headings)')):
+      ax.plot(x, [p[key] for p in points], 'o-')
+      ax.set(xlabel=x_label, title=label if row == 0 else None)
+      ax.grid(alpha=0.3)
+  fig.suptitle('joystick PPO run, snapshots driven on goto by velocity')
+  fig.tight_layout()
+  with tempfile.NamedTemporaryFile(suffix='.png', dir=os.path.dirname(path) or '.',
+                                   delete=False) as f:
+    fig.savefig(f.name, dpi=100)
+  os.replace(f.name, path)
+  plt.close(fig)
+
+
+def main(argv):
+  del argv
+  snapshots = sorted((int(m.group(1)), int(m.group(2)), os.path.join(FLAGS.snapshots, name))
+                     for name in os.listdir(FLAGS.snapshots)
+                     for m in [_NAME.match(name)] if m)
+  if not snapshots:
+    sys.exit(f'error: no policy_uUPDATES_WALLs.pt files in {FLAGS.snapshots}.')
+  points = []
+  with mp.get_context('spawn').Pool(FLAGS.workers) as pool:
+    results = pool.imap(_point, [(path, FLAGS.episodes) for _, _, path in snapshots])
+    for (updates, wall, path), result in zip(snapshots, results):
+      point = dict(result, steps=updates * FLAGS.steps_per_update, wall_seconds=wall,
+                   snapshot=os.path.basename(path))
+      points.append(point)
+      print(f'{point["steps"] / 1e6:5.1f}M steps {wall / 60:5.1f} min: success '
+            f'{point["success"]:.0%}  speed {point["heading_speed"]:.2f} m/s  falls '
+            f'{point["fall_rate"]:.1%}', flush=True)
+  os.makedirs(os.path.dirname(FLAGS.out) or '.', exist_ok=True)
+  files.write_text(FLAGS.out + '.json', json.dumps(points, indent=2) + '\n')
+  _plot(points, FLAGS.out + '.png')
+  print(f'wrote {FLAGS.out}.json and {FLAGS.out}.png')
+
+
+if __name__ == '__main__':
+  app.run(main)
