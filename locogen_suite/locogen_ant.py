@@ -53,10 +53,9 @@ _CHANGE_INTERVAL = 3.0
 _STAND_PROBABILITY = 0.15  # Shares of the drawn commands that stand, and that go at top speed.
 _FULL_SPEED_PROBABILITY = 0.45
 _PUSH_INTERVAL = 5.0  # Mean seconds between pushes, where pushes are on.
-# Tracking margins: the error (m/s) at which each kernel has fallen to 0.1 is this share of the
-# commanded speed, so that standing still earns little of a slow command's reward too.
-_WIDE_MARGIN, _NARROW_MARGIN = 1.0, 0.3
-_MIN_MARGIN = 0.3  # The margins of a standing (or slow) command.
+# The drift margin of a command slower than _DRIFT_MARGIN is its speed, down to this; a standing
+# command's speed margin is this too (m/s).
+_MIN_MARGIN = 0.3
 
 # The torso's z-axis pointing below the horizon is a fall: the Ant cannot right itself.
 _FALLEN_UPRIGHT = 0.0
@@ -847,12 +846,16 @@ class Joystick(_AntTask):
 
   reward = upright * (1 + 4 * track) / 5, where
     upright: as in Walk;
-    track:   the mean of two gaussian kernels of the error |v - v_cmd| (horizontal, m/s), which
-             fall to 0.1 at an error of 1.0 and 0.3 times the commanded speed (at least 0.3 m/s).
-             Scaled by the command, standing still earns at most 0.1 of the track term of any
-             command but a standing one, so that a slow command cannot be met by standing
-             (the trap of a fixed, wide kernel); the narrow kernel keeps pushing towards the
-             exact velocity. Tracking exactly earns 1, standing upright 0.2 and more.
+    track:   for a command of speed s > 0 along the unit vector u, move * straight: move is 1 at a
+             speed of s along u, falling linearly to 0 at 0 and at 2s (a kernel as wide as the
+             command), and straight is a gaussian of the speed across u, 0.1 at min(1, s) m/s
+             (at least 0.3). For a standing command, a gaussian of the horizontal speed, 0.1 at
+             0.3 m/s.
+  At full speed this is Walk's reward along u, which PPO learns (but for speeds above s, which
+  lose move here). Scaled by the command, standing still earns none of the track term of any
+  moving command, so that a slow command cannot be met by standing: a gaussian kernel of the
+  velocity error, 0.1 at an error of the commanded speed, was tried first and taught PPO to stand
+  (0.0 m/s after 1.6M steps). Tracking exactly earns 1, standing upright 0.2.
   The step that falls earns -`fall_cost` instead, as in Walk.
 
   With `push_speed` > 0 the torso is kicked, every `push_interval` seconds on average, by a
@@ -929,9 +932,17 @@ class Joystick(_AntTask):
                        f'got {speed:g}.')
     self._command = velocity
     self._scaled_command = velocity / self._top_speed
-    wide, narrow = (max(_MIN_MARGIN, share * speed) for share in (_WIDE_MARGIN, _NARROW_MARGIN))
-    self._wide = rewards.make_tolerance(margin=wide, value_at_margin=0.1, sigmoid='gaussian')
-    self._narrow = rewards.make_tolerance(margin=narrow, value_at_margin=0.1, sigmoid='gaussian')
+    self._speed = speed
+    if speed:
+      self._unit = tuple((velocity / speed).tolist())
+      self._move = rewards.make_tolerance(bounds=(speed, speed), margin=speed, sigmoid='linear',
+                                          value_at_margin=0)
+      self._straight = rewards.make_tolerance(
+          margin=max(_MIN_MARGIN, min(_DRIFT_MARGIN, speed)), value_at_margin=0.1,
+          sigmoid='gaussian')
+    else:
+      self._still = rewards.make_tolerance(margin=_MIN_MARGIN, value_at_margin=0.1,
+                                           sigmoid='gaussian')
 
   def _draw_command(self):
     choice, heading, share = self.random.uniform(size=3)
@@ -968,27 +979,30 @@ class Joystick(_AntTask):
 
   def command_velocity(self, physics):
     """Speed along the command and across it; for a standing command, 0 and the whole speed."""
-    vx, vy = physics.horizontal_velocity()
-    cx, cy = self._command.tolist()
-    speed = math.hypot(cx, cy)
-    if not speed:
-      return 0.0, math.hypot(vx, vy)
-    return physics.velocity_along(cx / speed, cy / speed)
+    if not self._speed:
+      return 0.0, math.hypot(*physics.horizontal_velocity())
+    return physics.velocity_along(*self._unit)
 
   def get_reward(self, physics):
     if self._fall_cost and physics.has_fallen():
       return -self._fall_cost
-    vx, vy = physics.horizontal_velocity()
-    cx, cy = self._command.tolist()
-    error = math.hypot(vx - cx, vy - cy)
-    track = (self._wide(error) + self._narrow(error)) / 2
+    if self._speed:
+      along, across = physics.velocity_along(*self._unit)
+      track = self._move(along) * self._straight(across)
+    else:
+      track = self._still(math.hypot(*physics.horizontal_velocity()))
     return _upright_reward(physics) * (1 + 4 * track) / 5
 
   def rollout_reward(self, qpos, qvel, sensordata, goal=None):
     """`get_reward` for batches of states under the current command (see Walk's)."""
     del sensordata, goal
-    error = np.hypot(qvel[..., 0] - self._command[0], qvel[..., 1] - self._command[1])
-    track = (self._wide.batch(error) + self._narrow.batch(error)) / 2
+    vx, vy = qvel[..., 0], qvel[..., 1]
+    if self._speed:
+      ux, uy = self._unit
+      track = (self._move.batch(vx * ux + vy * uy) *
+               self._straight.batch(vy * ux - vx * uy))
+    else:
+      track = self._still.batch(np.hypot(vx, vy))
     upright = rollout_upright(qpos)
     reward = _upright.batch(upright) * (1 + 4 * track) / 5
     if self._fall_cost:

@@ -90,6 +90,12 @@ def test_tracking_earns_one_and_standing_never_meets_a_moving_command():
   assert np.all(np.diff(rewards) > 0)
   _set_velocity(env.physics, (-3.0, 0.0))
   assert env.task.get_reward(env.physics) == pytest.approx(0.2, abs=1e-3)
+  # A slow command is tracked, not outrun: faster than commanded earns less.
+  env.task.set_command((1.0, 0.0))
+  _set_velocity(env.physics, (1.5, 0.0))
+  assert env.task.get_reward(env.physics) == pytest.approx(0.2 + 0.8 * 0.5)
+  _set_velocity(env.physics, (1.0, 0.5))  # Drift costs too.
+  assert 0.2 < env.task.get_reward(env.physics) < 0.8
 
 
 def test_rollout_twins_equal_the_step_functions_under_changing_commands():
