@@ -22,7 +22,7 @@ import locogen_suite
 from agents import checkpointing
 from agents import policies
 
-DEFAULT_SLOW_DISTANCE = 2.0  # Metres: from 3 m/s the Ant stops within about 1 m (README).
+DEFAULT_SLOW_DISTANCE = 2.0  # Metres: full speed beyond, as goto's carrot rows need.
 
 
 def write(source, path, slow_distance=DEFAULT_SLOW_DISTANCE, radius=locogen_suite.GOAL_RADIUS):

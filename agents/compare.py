@@ -86,14 +86,14 @@ def _controllers():
   if not methods:
     sys.exit(f'error: no policy files {list(files_by_method.values())} in {FLAGS.pretrained}, '
              'and --planner_episodes=0; train them with agents/run.py --task=goto '
-             '--agent=METHOD (README, "Generalising") or choose --methods.')
+             '--agent=METHOD (agents/README.md, "Generalising") or choose --methods.')
   if PLANNER in methods and not FLAGS.planner_episodes:
     sys.exit(f'error: --methods names {PLANNER} but --planner_episodes is 0.')
   paths = {m: os.path.join(FLAGS.pretrained, files_by_method[m]) for m in methods if m != PLANNER}
   missing = [p for p in paths.values() if not os.path.isfile(p)]
   if missing:
     sys.exit(f'error: missing policy files {missing} in {FLAGS.pretrained}; train them with '
-             'agents/run.py --task=goto --agent=METHOD (README, "Generalising") or choose '
+             'agents/run.py --task=goto --agent=METHOD (agents/README.md, "Generalising") or choose '
              '--methods.')
   chosen = {m: comparison_controllers.FileController(path) for m, path in paths.items()}
   if PLANNER in methods:
