@@ -1,10 +1,40 @@
 """Atomic file writes: a reader, or a run killed mid-write, sees the old file or the new one."""
 
 import contextlib
+import errno
 import os
 import secrets
 
 _PREFIX = '.tmp-'  # Temporary files are .tmp-PID-RANDOM.EXT beside their target.
+# A full disk, or a used-up quota: the errors a write may get that freeing space cures.
+NO_SPACE = (errno.ENOSPC, errno.EDQUOT)
+
+
+def free_bytes(folder):
+  """The bytes an unprivileged writer may still use on `folder`'s file system (None if unknown)."""
+  try:
+    stat = os.statvfs(folder)
+  except OSError:
+    return None
+  return stat.f_bavail * stat.f_frsize
+
+
+class NoSpaceError(OSError):
+  """A write found no space left (ENOSPC, or EDQUOT): the file is as it was before the write.
+
+  Its message is one line: the file, the bytes it needed and the space left, which is measured
+  once the write's temporary file is gone.
+  """
+
+  def __init__(self, path, needed, cause):
+    super().__init__(cause.errno, cause.strerror, path)
+    self.needed = needed
+    self.free = free_bytes(os.path.dirname(os.path.abspath(path)))
+
+  def __str__(self):
+    free = 'an unknown number' if self.free is None else f'{self.free:,}'
+    return (f'{self.strerror}: writing {self.filename} needs {self.needed:,} bytes, and '
+            f'{free} are left there.')
 
 
 def _fsync_folder(folder):
@@ -39,18 +69,37 @@ def atomic_path(path):
       os.remove(temporary)
 
 
+@contextlib.contextmanager
+def _reporting_no_space(path, needed):
+  # Outside atomic_path, so the temporary file is gone when the space left is measured.
+  try:
+    yield
+  except OSError as e:
+    if e.errno not in NO_SPACE or isinstance(e, NoSpaceError):
+      raise
+    raise NoSpaceError(path, needed, e) from None
+
+
 def write_bytes(path, data):
-  """Writes `data` to `path` atomically."""
-  with atomic_path(path) as temporary:
-    with open(temporary, 'wb') as f:
-      f.write(data)
+  """Writes `data` to `path` atomically.
+
+  A full disk raises NoSpaceError and leaves `path` as it was.
+  """
+  with _reporting_no_space(path, len(data)):
+    with atomic_path(path) as temporary:
+      with open(temporary, 'wb') as f:
+        f.write(data)
 
 
 def write_text(path, text):
-  """Writes `text` to `path` atomically."""
-  with atomic_path(path) as temporary:
-    with open(temporary, 'w') as f:
-      f.write(text)
+  """Writes `text` to `path` atomically.
+
+  A full disk raises NoSpaceError and leaves `path` as it was.
+  """
+  with _reporting_no_space(path, len(text.encode())):
+    with atomic_path(path) as temporary:
+      with open(temporary, 'w') as f:
+        f.write(text)
 
 
 def _alive(pid):

@@ -149,6 +149,25 @@ def _task_kwargs():
               start_probability=FLAGS.start_probability)
 
 
+def _no_space(error, workdir):
+  """The one line for a run that a full disk stopped: what failed, and what is kept."""
+  if isinstance(error, files.NoSpaceError):
+    what = str(error)
+  else:  # A write that is not agents.files' (a log's row): name what is known.
+    free = files.free_bytes(workdir)
+    what = (f'{error.strerror}: writing {error.filename or "in " + workdir}'
+            + ('.' if free is None else f', with {free:,} bytes left there.'))
+  checkpoint = os.path.join(workdir, run_directory.CHECKPOINT)
+  if not os.path.exists(checkpoint):
+    return f'{what} No checkpoint was saved yet: free some space, then start the run again.'
+  try:  # Written atomically, so a failed save leaves the last one; loading it checks its hash.
+    steps = f' (step {checkpointing.load(checkpoint)["counter"]["steps"]})'
+  except (checkpointing.CheckpointError, KeyError, TypeError):
+    steps = ''
+  return (f'{what} The last checkpoint, {checkpoint}{steps}, is intact: free some space, then '
+          'add --resume to continue from it.')
+
+
 def main(argv):
   if len(argv) > 1:
     sys.exit(f'error: unexpected arguments {argv[1:]}; flags are given as --name=value.')
@@ -181,6 +200,10 @@ def main(argv):
     sys.exit(f'error: {e}')
   except vector_env.WorkerError as e:
     sys.exit(f'error: {e} The checkpoint in {workdir} is saved; add --resume to continue.')
+  except OSError as e:
+    if e.errno not in files.NO_SPACE:
+      raise
+    sys.exit(f'error: {_no_space(e, workdir)}')
   except KeyboardInterrupt:
     signal.setitimer(signal.ITIMER_REAL, 0)
     signum = _stopping['signal'] or signal.SIGINT
