@@ -66,7 +66,7 @@ class RunDirectory:
     self.start_steps = None  # The restored checkpoint's step count; None on a fresh start.
 
   def __enter__(self):
-    os.makedirs(self.path, exist_ok=True)
+    self._create()
     self._lock()
     files.remove_stale_temporaries(self.path)  # Safe: no other run writes here while we hold it.
     exists = os.path.exists(self.checkpoint_path)
@@ -82,9 +82,24 @@ class RunDirectory:
   def __exit__(self, *unused):
     self._unlock()
 
+  def _create(self):
+    # Before anything starts: a folder that cannot be made is one line, not a traceback.
+    if os.path.exists(self.path) and not os.path.isdir(self.path):
+      raise ValueError(f'{self.path} is a file, not a folder: choose another --workdir.')
+    try:
+      os.makedirs(self.path, exist_ok=True)
+    except OSError as e:
+      reason = e.strerror + (f' ({e.filename})' if e.filename not in (None, self.path) else '')
+      raise ValueError(f'Cannot create the workdir {self.path}: {reason}. Choose another '
+                       '--workdir.') from None
+
   def _lock(self):
     # flock is released by the kernel when the holder dies, so a killed run leaves no stale lock.
-    self._lock_file = open(self.file(_LOCK), 'a+')
+    try:
+      self._lock_file = open(self.file(_LOCK), 'a+')
+    except OSError as e:  # A folder we may not write to (permissions, a read-only disk).
+      raise ValueError(f'Cannot write in the workdir {self.path}: {e.strerror}. Choose another '
+                       '--workdir.') from None
     try:
       fcntl.flock(self._lock_file, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as e:
