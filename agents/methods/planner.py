@@ -217,6 +217,15 @@ def interpolation_matrix(knot_times, query_times, kind):
   return weights
 
 
+def check_task(task):
+  """ValueError unless `task` scores batches of rollouts, as locogen's tasks do."""
+  if not callable(getattr(task, 'rollout_reward', None)):
+    raise ValueError(
+        'The planner needs a locogen task, whose rollout_reward scores batches of rollouts; '
+        f'{type(task).__module__}.{type(task).__name__} has none. Plan on a locogen_ant task, '
+        "such as locogen_suite.load('locogen_ant', 'goto').")
+
+
 class Planner:
   """Plans the controls of one task's environment; see the module docstring.
 
@@ -241,6 +250,7 @@ class Planner:
         input but the task's observations.
     """
     self.config = config = config or PlannerConfig()
+    check_task(task)
     self._task, self._proposal, self._prior = task, proposal, prior
     if config.prior_cost and prior is None:
       raise ValueError('prior_cost needs a prior: the network whose actions the plans stay near.')
@@ -487,6 +497,10 @@ class MPCPolicy:
 
   def __init__(self, env, config=None, proposal=None, verbose=False, report_every=10.0,
                prior=None):
+    if not all(hasattr(env, name) for name in ('physics', 'task', 'control_timestep')):
+      raise ValueError('mpc_policy needs a dm_control environment (its physics, task and '
+                       "control_timestep), such as locogen_suite.load('locogen_ant', 'goto'); "
+                       f'got a {type(env).__module__}.{type(env).__name__}.')
     self._env = env
     self.config = config or PlannerConfig()
     self.planner = Planner(env.physics, env.task, env.control_timestep(), self.config, proposal,
