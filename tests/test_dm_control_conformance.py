@@ -5,12 +5,17 @@ REWARD_VIZ). We import it while those tuples hold only locogen's tasks, so that 
 domains and does not spend minutes re-testing every stock domain. The test bodies are dm_control's.
 """
 
+import sys
 from unittest import mock
 
 from absl.testing import absltest
 from dm_control import suite
 
 import locogen_suite
+
+# dm_control 1.0.28's suite_test imports the `mock` backport, which dm_control does not install
+# (1.0.53's uses unittest.mock); the backport is unittest.mock's API, so that stands in for it.
+sys.modules.setdefault('mock', mock)
 
 _OURS = locogen_suite.ALL_TASKS
 with mock.patch.object(suite, 'ALL_TASKS', _OURS), \
