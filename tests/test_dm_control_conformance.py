@@ -13,7 +13,7 @@ from dm_control import suite
 
 import locogen_suite
 
-# dm_control 1.0.28's suite_test imports the `mock` backport, which dm_control does not install
+# dm_control 1.0.27's suite_test imports the `mock` backport, which dm_control does not install
 # (1.0.53's uses unittest.mock); the backport is unittest.mock's API, so that stands in for it.
 sys.modules.setdefault('mock', mock)
 
