@@ -8,7 +8,8 @@ policy_uUPDATES_WALLs.pt (runs/snapshot.sh in README's recipe names them so). Ea
 goto through `policies.GoalVelocity` (agents/command_to_goto.py) and run on compare's rows
 `train` (--episodes goals) and `headings` (one episode per heading), the same seeded episodes for
 every snapshot. It writes OUT.json and OUT.png: goto success, mean heading speed and the fall
-rate over both rows, against environment steps and against wall time.
+rate over both rows, against environment steps and against wall time. Snapshots already in
+OUT.json with the same --episodes are not run again, so it can follow a run that is still going.
 """
 
 import json
@@ -80,12 +81,20 @@ def main(argv):
                      for m in [_NAME.match(name)] if m)
   if not snapshots:
     sys.exit(f'error: no policy_uUPDATES_WALLs.pt files in {FLAGS.snapshots}.')
+  try:
+    with open(FLAGS.out + '.json') as f:
+      done = {p['snapshot']: p for p in json.load(f) if p.get('episodes') == FLAGS.episodes}
+  except (OSError, ValueError):
+    done = {}
+  todo = [(path, FLAGS.episodes) for _, _, path in snapshots
+          if os.path.basename(path) not in done]
   points = []
   with mp.get_context('spawn').Pool(FLAGS.workers) as pool:
-    results = pool.imap(_point, [(path, FLAGS.episodes) for _, _, path in snapshots])
-    for (updates, wall, path), result in zip(snapshots, results):
-      point = dict(result, steps=updates * FLAGS.steps_per_update, wall_seconds=wall,
-                   snapshot=os.path.basename(path))
+    results = iter(pool.imap(_point, todo))
+    for updates, wall, path in snapshots:
+      name = os.path.basename(path)
+      point = done.get(name) or dict(next(results), steps=updates * FLAGS.steps_per_update,
+                                     wall_seconds=wall, snapshot=name, episodes=FLAGS.episodes)
       points.append(point)
       print(f'{point["steps"] / 1e6:5.1f}M steps {wall / 60:5.1f} min: success '
             f'{point["success"]:.0%}  speed {point["heading_speed"]:.2f} m/s  falls '
