@@ -6,6 +6,11 @@ archive. `load` checks it, so a flipped bit or a run of zeroes in a weight is re
 silently changing the actions. Files written before the hash existed still load, with a warning.
 A second key, far from the hash in the file (`MARK_KEY`), says that a hash must be there, so
 damage to the hash's own name cannot make a file pass for an old one.
+
+Sizes are checked before anything is allocated by them: the file (`MAX_FILE_BYTES`), what its
+archive declares it expands to (the same limit), and the tensors torch.load returns, counted by
+their shapes (a stride-0 view of a 4-byte storage can declare 40 GB), with at most `MAX_VALUES`
+values nested at most `MAX_DEPTH` deep. `policies` checks a network's sizes before building it.
 """
 
 import hashlib
@@ -13,6 +18,7 @@ import io
 import os
 import time
 import warnings
+import zipfile
 
 import torch
 
@@ -21,6 +27,12 @@ from agents import files
 HASH_KEY = 'content_sha256'
 MARK_KEY = 'content_hashed'  # Written first, the hash last.
 _ZIP_MAGIC = b'PK\x03\x04'  # torch.save writes a zip archive.
+# The largest checkpoint or policy file, and the most its archive and its tensors may declare.
+# A SAC checkpoint, the largest kind, holds about 11.5 copies of its policy (critics, targets,
+# Adam's moments): 3.6 MB at 256x256, about 190 MB for networks at policies.MAX_PARAMETERS.
+MAX_FILE_BYTES = 256 << 20
+MAX_VALUES = 100_000  # Dict keys and values, list items; a SAC checkpoint holds 742.
+MAX_DEPTH = 100  # Nesting; a checkpoint nests 6 deep. Hashing recurses, so this bounds it.
 _warned = set()
 
 
@@ -73,15 +85,85 @@ def save(state, path):
   files.write_bytes(path, buffer.getvalue())
 
 
+def _too_large(path, what, size, limit):
+  return CheckpointError(f'{path!r}: {what} {size:,} bytes, past the limit of {limit:,} bytes '
+                         '(MAX_FILE_BYTES in agents/checkpointing.py).')
+
+
 def read(path):
-  """The bytes of the file at `path`; raises CheckpointError if there is none."""
+  """The bytes of the file at `path` (at most MAX_FILE_BYTES); raises CheckpointError if there is
+  none, or it is larger."""
   if not os.path.isfile(path):
     raise CheckpointError(f'No checkpoint at {path!r}.')
   try:
     with open(path, 'rb') as f:
-      return f.read()
+      size = os.fstat(f.fileno()).st_size
+      # Bounded by what is read too, for a file that grows meanwhile.
+      data = f.read(MAX_FILE_BYTES + 1) if size <= MAX_FILE_BYTES else b''
   except OSError as e:
     raise CheckpointError(f'Cannot read {path!r}: {e.strerror}.') from e
+  if max(size, len(data)) > MAX_FILE_BYTES:
+    raise _too_large(path, 'the file holds', max(size, len(data)), MAX_FILE_BYTES)
+  return data
+
+
+def _check_archive(data, path):
+  """Refuses an archive that expands past MAX_FILE_BYTES; torch allocates each record's size."""
+  try:
+    declared = sum(info.file_size for info in zipfile.ZipFile(io.BytesIO(data)).infolist())
+  except Exception as e:  # pylint: disable=broad-except
+    # Damaged archives raise almost anything (BadZipFile, ValueError, struct.error, EOFError...).
+    reason = (str(e).strip().splitlines() or [''])[0][:200]
+    raise CheckpointError(f'Checkpoint {path!r} is corrupt, truncated or not a locogen '
+                          f'checkpoint ({type(e).__name__}: {reason}).') from None
+  if declared > MAX_FILE_BYTES:  # torch.save stores records uncompressed; a crafted one need not.
+    raise _too_large(path, 'its archive expands to', declared, MAX_FILE_BYTES)
+
+
+def _name(entry):
+  """How an error names the value at `entry` of `_check_sizes`' walk: state_dict['log_std']."""
+  keys = []
+  while entry[2] is not None:
+    entry, key = entry[2]
+    keys.append(key)
+  if not keys:
+    return 'the file'
+  first = keys.pop()
+  name = (first if isinstance(first, str) else repr(first)) + ''.join(
+      f'[{key!r}]' for key in reversed(keys))
+  return name if len(name) <= 80 else f'{name[:50]}...{name[-27:]}'  # One readable line.
+
+
+def _check_sizes(state, path):
+  """Refuses a state past MAX_VALUES values, MAX_DEPTH levels or MAX_FILE_BYTES of tensors.
+
+  Each tensor counts by its shape, each time it appears: that is what hashing it (and using it)
+  would allocate and read. Runs before the hash, and allocates nothing by what it counts.
+  """
+  values, size, stack = 1, 0, [(state, 0, None)]  # (value, depth, (parent entry, key)).
+  while stack:
+    entry = stack.pop()
+    value, depth, _ = entry
+    if isinstance(value, torch.Tensor):
+      if value.layout != torch.strided or value.device.type != 'cpu':
+        raise CheckpointError(f'{path!r}: {_name(entry)} is a {value.layout} tensor on '
+                              f'{value.device}, not a dense one with its data.')
+      size += value.numel() * value.element_size()
+      if size > MAX_FILE_BYTES:
+        raise _too_large(path, f'{_name(entry)} (shape {tuple(value.shape)}) brings its tensors '
+                         'to', size, MAX_FILE_BYTES)
+    elif isinstance(value, (dict, list, tuple)):
+      values += 2 * len(value) if isinstance(value, dict) else len(value)
+      if values > MAX_VALUES or depth >= MAX_DEPTH:  # Counted before anything is pushed.
+        raise CheckpointError(
+            f'{path!r}: {_name(entry)} makes the file hold more than {MAX_VALUES:,} values or '
+            f'nest deeper than {MAX_DEPTH} (MAX_VALUES, MAX_DEPTH in agents/checkpointing.py).')
+      # Only what can hold more is walked: plain values and empty containers were counted.
+      items = value.items() if isinstance(value, dict) else enumerate(value)
+      for key, item in items:
+        for part in (key, item) if isinstance(value, dict) else (item,):
+          if isinstance(part, torch.Tensor) or (isinstance(part, (dict, list, tuple)) and part):
+            stack.append((part, depth + 1, (entry, key)))
 
 
 def decode(data, path):
@@ -91,6 +173,7 @@ def decode(data, path):
   if not data.startswith(_ZIP_MAGIC):
     raise CheckpointError(f'{path!r} is not a locogen checkpoint or policy file (it starts with '
                           f'{data[:16]!r}, not a PyTorch archive).')
+  _check_archive(data, path)
   try:
     state = torch.load(io.BytesIO(data), map_location='cpu', weights_only=True)
   except Exception as e:  # pylint: disable=broad-except
@@ -100,6 +183,7 @@ def decode(data, path):
                           f'checkpoint ({type(e).__name__}: {reason}).') from None
   if not isinstance(state, dict):
     raise CheckpointError(f'{path!r} holds a {type(state).__name__}, not a locogen checkpoint.')
+  _check_sizes(state, path)
   stored, marked = state.pop(HASH_KEY, None), state.pop(MARK_KEY, None)
   if (stored is None) != (marked is None) or marked not in (None, 1):
     raise CheckpointError(f'Checkpoint {path!r} is corrupt: its SHA-256 or the mark that it has '
