@@ -14,6 +14,8 @@ stay inside the referencing file's folder: `references` copies primitives from e
 
 Every field a loader reads is checked (`field`): a damaged or hand-edited file gives one
 CheckpointError naming the field, never a KeyError at load or a ZeroDivisionError at step two.
+A network is first built on torch's meta device, which allocates nothing: its size is checked
+against `MAX_PARAMETERS` and each weight's shape against the file's before the real one is built.
 """
 
 import hashlib
@@ -33,6 +35,12 @@ FORMAT = 'locogen-policy'
 VERSION = 1
 GAUSSIAN = 'gaussian'
 _ACTIVATIONS = ('tanh', 'relu', 'elu')
+# The largest network a policy file may hold, in values (weights, biases and the normaliser's
+# statistics): 16 MB of float32, as many as one 2048x2048 layer. The pretrained networks hold
+# 7k-22k, a 256x256 SAC policy 78k.
+MAX_PARAMETERS = 1 << 22
+MAX_HIDDEN_LAYERS = 16  # Each is a module even on the meta device; the pretrained have 2.
+MAX_PRIMITIVES = 16  # References in one file, each loaded; the selector and steer have 4.
 _REQUIRED = object()
 
 
@@ -157,10 +165,10 @@ def load_references(path, referenced):
   it is hashed and loaded from the same bytes, read once. Each must be a plain network policy
   (a primitive), not a selector, a steer file or a policy behind `StopAtGoal`.
   """
-  if not isinstance(referenced, list) or not referenced:
+  if not isinstance(referenced, list) or not 1 <= len(referenced) <= MAX_PRIMITIVES:
     raise checkpointing.CheckpointError(
         f'{path!r} has an invalid primitives: {repr(referenced)[:80]} (expected a non-empty list '
-        'of references).')
+        f'of at most {MAX_PRIMITIVES} references: MAX_PRIMITIVES in agents/policies.py).')
   folder = _folder(path)
   loaded = {}
   for index, reference in enumerate(referenced):
@@ -206,8 +214,9 @@ def network_config(path, state):
         all(isinstance(k, str) for k in v), 'a list of observation names')
   check('obs_dim', is_count, 'a positive int')
   check('action_dim', is_count, 'a positive int')
-  check('hidden', lambda v: isinstance(v, (list, tuple)) and all(map(is_count, v)),
-        'a list of positive layer sizes')
+  check('hidden', lambda v: isinstance(v, (list, tuple)) and len(v) <= MAX_HIDDEN_LAYERS and
+        all(map(is_count, v)), f'a list of at most {MAX_HIDDEN_LAYERS} positive layer sizes '
+        '(MAX_HIDDEN_LAYERS in agents/policies.py)')
   check('activation', lambda v: v in _ACTIVATIONS, f'one of {list(_ACTIVATIONS)}')
   for name in ('noise_obs', 'noise_hidden'):
     check(name, lambda v: is_number(v) and v >= 0, 'a finite std >= 0', default=0.0)
@@ -218,17 +227,51 @@ def network_config(path, state):
     raise checkpointing.CheckpointError(f'{path!r} has an invalid network_config: {e}.') from e
 
 
+def _mismatch(path, error):
+  reason = (str(error).strip().splitlines() or [''])[0][:200]
+  return checkpointing.CheckpointError(
+      f'{path!r}: its state_dict does not match its network_config ({reason}).')
+
+
+def _check_shapes(path, config, weights, module_class, kwargs):
+  """Refuses a network past MAX_PARAMETERS, or weights of other shapes, before building it."""
+  try:
+    with torch.device('meta'):  # Shapes only: the sizes the file declares allocate nothing.
+      shapes = {key: tuple(value.shape)
+                for key, value in module_class(config, **kwargs).state_dict().items()}
+  except (KeyError, TypeError, ValueError, RuntimeError) as e:
+    raise _mismatch(path, e) from e
+  size = sum(math.prod(shape) for shape in shapes.values())
+  if size > MAX_PARAMETERS:
+    raise checkpointing.CheckpointError(
+        f'{path!r}: network_config.hidden {list(config.hidden)} (with obs_dim {config.obs_dim}) '
+        f'makes a network of {size:,} parameters, past the limit of {MAX_PARAMETERS:,} '
+        '(MAX_PARAMETERS in agents/policies.py).')
+  for key in list(shapes) + [key for key in weights if key not in shapes]:
+    value = weights.get(key)
+    if key not in shapes:
+      problem = 'is not in the network its network_config makes'
+    elif not isinstance(value, torch.Tensor):
+      found = 'absent' if value is None else f'a {type(value).__name__}'
+      problem = f'is {found}, not a tensor of shape {shapes[key]}'
+    elif value.shape != shapes[key]:
+      problem = (f'is shape {tuple(value.shape)}, but its network_config makes it shape '
+                 f'{shapes[key]}')
+    else:
+      continue
+    raise checkpointing.CheckpointError(f'{path!r}: state_dict[{key!r}] {problem}.')
+
+
 def build(path, state, module_class, **kwargs):
   """`module_class(config, **kwargs)` with the file's network config and weights, in eval mode."""
   config = network_config(path, state)
   weights = field(path, state, 'state_dict', is_dict, 'a dict of tensors')
+  _check_shapes(path, config, weights, module_class, kwargs)
   try:
     module = module_class(config, **kwargs)
     module.load_state_dict(weights)
   except (KeyError, TypeError, ValueError, RuntimeError) as e:
-    reason = (str(e).strip().splitlines() or [''])[0][:200]
-    raise checkpointing.CheckpointError(
-        f'{path!r}: its state_dict does not match its network_config ({reason}).') from e
+    raise _mismatch(path, e) from e
   return module.eval()
 
 
