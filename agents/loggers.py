@@ -2,13 +2,61 @@
 
 import collections
 import csv
-import io
+import itertools
 import math
 import os
 import sys
 import time
 
 from agents import files
+
+# The largest CSV log a resumed run reads and trims, and its longest row. A row is about 150
+# characters (learner.csv; episodes.csv 72), a 380k-step SAC run's two logs 350 kB: 1 GiB is some
+# billions of steps. Rows are read one at a time, so memory is bounded by the row, not the file.
+MAX_LOG_BYTES = 1 << 30
+MAX_ROW_CHARS = 1 << 16
+
+
+def _rows(f, path):
+  """The CSV rows of the open file `f`, each refused before it is built if past MAX_ROW_CHARS."""
+  read = [0, 0]  # Characters of the row being read, and the lines so far.
+
+  def lines():
+    while True:
+      line = f.readline(MAX_ROW_CHARS + 1 - read[0])  # A quoted newline continues a row.
+      if not line:
+        return
+      read[0] += len(line)
+      read[1] += 1
+      if read[0] > MAX_ROW_CHARS:
+        raise ValueError(f'{path}: the row at line {read[1]} is longer than {MAX_ROW_CHARS:,} '
+                         'characters, the limit of a log row (MAX_ROW_CHARS in '
+                         'agents/loggers.py); this is not a locogen log.')
+      yield line
+  try:
+    for row in csv.reader(lines()):
+      read[0] = 0
+      yield row
+  except csv.Error as e:  # A NUL byte, say.
+    raise ValueError(f'{path}: line {read[1]} is not CSV ({e}); this is not a locogen '
+                     'log.') from None
+
+
+def _torn(path):
+  """Whether the file at `path` ends within a line (a kill mid-write)."""
+  with open(path, 'rb') as f:
+    if f.seek(0, os.SEEK_END) == 0:
+      return False
+    f.seek(-1, os.SEEK_END)
+    return f.read(1) != b'\n'
+
+
+def _check_size(path):
+  size = os.path.getsize(path)
+  if size > MAX_LOG_BYTES:
+    raise ValueError(f'{path} is {size:,} bytes, past the limit of {MAX_LOG_BYTES:,} for a log '
+                     'that a resumed run reads (MAX_LOG_BYTES in agents/loggers.py); move it '
+                     'away to resume.')
 
 
 class Logger:
@@ -47,7 +95,7 @@ class CSVLogger(Logger):
     self._fields = None
     if os.path.exists(path) and os.path.getsize(path) > 0:
       with open(path, newline='') as f:
-        self._fields = next(csv.reader(f), None)
+        self._fields = next(_rows(f, path), None)
     self._file = open(path, 'a', newline='')
     self._writer = None
 
@@ -64,13 +112,15 @@ class CSVLogger(Logger):
 
   def _widen(self, fields):
     self._file.close()
-    with open(self._path, newline='') as f:
-      rows = list(csv.DictReader(f))
-    text = io.StringIO()
-    writer = csv.DictWriter(text, fields)
-    writer.writeheader()
-    writer.writerows(rows)
-    files.write_text(self._path, text.getvalue())
+    width = len(self._fields)
+    with open(self._path, newline='') as f, files.atomic_path(self._path) as temporary:
+      with open(temporary, 'w', newline='') as out:  # Row by row: memory is one row's.
+        writer = csv.writer(out)
+        writer.writerow(fields)
+        rows = _rows(f, self._path)
+        next(rows, None)  # The old header.
+        for row in rows:
+          writer.writerow(row[:width] + [''] * (len(fields) - len(row[:width])))
     self._fields, self._writer = fields, None
     self._file = open(self._path, 'a', newline='')
 
@@ -78,38 +128,64 @@ class CSVLogger(Logger):
     self._file.close()
 
 
+def _kept_rows(path, header, column, max_steps, torn, counts):
+  """The rows after `header` whose `column` is at most `max_steps` (the last one not, if `torn`).
+
+  Adds the rows read and those kept to `counts`.
+  """
+  with open(path, newline='') as f:
+    rows = _rows(f, path)
+    next(rows, None)
+    previous = None
+    for row in itertools.chain(rows, [None]):  # One row behind, to know which is the last.
+      if previous is not None and (row is not None or not torn):
+        try:
+          keep = len(previous) == len(header) and float(previous[column]) <= max_steps
+        except ValueError:
+          keep = False
+        if keep:
+          counts[1] += 1
+          yield previous
+      if row is not None:
+        counts[0] += 1
+      previous = row
+
+
 def trim_csv(path, max_steps, key='steps'):
   """Keeps the rows of CSV file `path` whose `key` is at most `max_steps`; returns how many went.
 
   A resumed run calls it with its checkpoint's step count, so the rows written after that
   checkpoint (which the run now does again) are not kept twice and the steps always increase. A
-  torn last line, from a kill mid-write, goes too. With `max_steps=None` the file is removed.
+  torn last line, from a kill mid-write, goes too. With `max_steps=None` the file is removed
+  (its rows counted by their line ends, unparsed). Otherwise it is read row by row, and refused
+  (ValueError) past MAX_LOG_BYTES or with a row past MAX_ROW_CHARS.
   """
   if not os.path.exists(path):
     return 0
-  with open(path, newline='') as f:
-    text = f.read()
-  rows = list(csv.reader(io.StringIO(text)))
-  if max_steps is None or not rows:
+  torn = _torn(path)
+  if max_steps is None:  # A fresh start: every row goes, counted by its line end, unparsed.
+    with open(path, 'rb') as f:
+      lines = sum(chunk.count(b'\n') for chunk in iter(lambda: f.read(1 << 20), b''))
     os.remove(path)
-    return max(len(rows) - 1, 0)
-  header, body = rows[0], rows[1:]
+    return max(lines + torn - 1, 0)
+  _check_size(path)
+  with open(path, newline='') as f:
+    header = next(_rows(f, path), None)
+  if header is None:
+    os.remove(path)
+    return 0
   if key not in header:
     return 0
-  if body and not text.endswith('\n'):
-    body = body[:-1]  # Torn by a kill mid-write.
-
-  def keep(row):
-    try:
-      return len(row) == len(header) and float(row[header.index(key)]) <= max_steps
-    except ValueError:
-      return False
-  kept = [row for row in body if keep(row)]
-  if len(kept) < len(rows) - 1:
-    out = io.StringIO()
-    csv.writer(out).writerows([header] + kept)
-    files.write_text(path, out.getvalue())
-  return len(rows) - 1 - len(kept)
+  counts = [0, 0]  # Rows read, rows kept.
+  for _ in _kept_rows(path, header, header.index(key), max_steps, torn, counts):
+    pass
+  if counts[1] < counts[0]:
+    with files.atomic_path(path) as temporary:
+      with open(temporary, 'w', newline='') as out:
+        writer = csv.writer(out)
+        writer.writerow(header)
+        writer.writerows(_kept_rows(path, header, header.index(key), max_steps, torn, [0, 0]))
+  return counts[0] - counts[1]
 
 
 class TensorBoardLogger(Logger):
