@@ -34,6 +34,7 @@ import locogen_suite
 from agents import files
 from agents import policies
 from agents import primitives
+from locogen_suite import array_files
 from locogen_suite import locogen_ant
 
 _SPEED_WINDOW = 0.5  # Seconds over which the speed that counts as reached is averaged.
@@ -118,8 +119,7 @@ def load(path):
   """Reads a pool written by `save` as {key: array}, unpickling nothing; its states are checked
   as the tasks check them."""
   locogen_ant.load_start_states(path)
-  with np.load(path, allow_pickle=False) as archive:
-    return {key: archive[key] for key in archive.files}
+  return array_files.load(path)  # Every array's header checked before its data is read.
 
 
 FLAGS = flags.FLAGS
