@@ -30,6 +30,7 @@ from agents import loggers
 from agents import networks
 from agents import policies
 from agents import ray_env
+from agents import rollout_env
 from agents import vector_env
 
 EPISODES_LOG = 'episodes'
@@ -37,13 +38,24 @@ EPISODES_LOG = 'episodes'
 
 def batched_environment(config, make_environment=None, info=environments.command_velocity):
   """`config.num_envs` environments of the run's task (or made by `make_environment(index)`),
-  on `config.num_workers` local processes or, with `config.actors == 'ray'`, on Ray actors."""
+  on `config.num_workers` local processes or, with `config.actors == 'ray'`, on Ray actors.
+
+  The run's own task, where `rollout_env.unsupported` allows it, steps locally in one MuJoCo batch
+  on `config.num_workers` threads instead (at least one): the same time steps, faster.
+  """
   factory = make_environment or functools.partial(
       environments.make_environment, config.domain, config.task, dict(config.task_kwargs),
       config.seed)
   if config.actors == 'ray':
     return ray_env.RayBatchedEnvironment(factory, config.num_envs, config.num_actors, info=info,
                                          address=config.ray_address)
+  if make_environment is None:
+    probe = factory(0)
+    reason = rollout_env.unsupported(probe, info)
+    probe.close()
+    if reason is None:
+      return rollout_env.RolloutEnvironment(factory, config.num_envs,
+                                            max(1, config.num_workers), info=info)
   return vector_env.BatchedEnvironment(factory, config.num_envs, config.num_workers, info=info)
 
 

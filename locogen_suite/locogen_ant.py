@@ -417,6 +417,9 @@ def from_yaw_frame(orientation, vector):
   return _rotate(cos, sin, vector)
 
 
+# Joystick's track term for a standing command: a gaussian of the horizontal speed.
+_joystick_still = rewards.make_tolerance(margin=_MIN_MARGIN, value_at_margin=0.1,
+                                         sigmoid='gaussian')
 # 1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down.
 _upright = rewards.make_tolerance(bounds=(_UPRIGHT_COS, float('inf')), margin=1 + _UPRIGHT_COS,
                                   sigmoid='linear', value_at_margin=0)
@@ -490,13 +493,15 @@ class _AntTask(base.Task):
   def command(self, physics):
     raise NotImplementedError
 
-  def rollout_observation(self, qpos, qvel, goal=None):
+  def rollout_observation(self, qpos, qvel, goal=None, command=None):
     """`get_observation` for batches of states, such as a planner's rollouts.
 
     Args:
       qpos: [..., nq] joint positions; the torso's pose is the free joint's (its first 7).
       qvel: [..., nv] joint velocities, with the same leading dimensions.
       goal: [..., 2] goal (x, y), for tasks with one (rollouts do not carry the mocap goal).
+      command: [..., 2] each state's `world_command()`, for states of several episodes of a
+        task whose command is not the goal (a batch of environments); None: this episode's.
 
     Returns:
       An OrderedDict of [..., size] arrays, equal (to rounding) to `get_observation` of a physics
@@ -514,14 +519,23 @@ class _AntTask(base.Task):
     # A free joint's linear velocity is in the world frame, its angular velocity in the body's.
     obs['torso_velocity'] = np.einsum('...ji,...j->...i', rotation, qvel[..., :3])
     obs['torso_angular_velocity'] = qvel[..., 3:6]
-    obs['command'] = self.rollout_command(qpos, orientation, goal)
+    obs['command'] = self.rollout_command(qpos, orientation, goal, command)
     return obs
 
-  def rollout_command(self, qpos, orientation, goal):
+  def rollout_command(self, qpos, orientation, goal, command=None):
     raise NotImplementedError
+
+  def world_command(self):
+    """This episode's command as the rollout twins' `command` takes it (None: the goal's)."""
+    return None
 
   def command_velocity(self, physics):
     """Returns the torso's horizontal speed along the command and across it (m/s)."""
+    raise NotImplementedError
+
+  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
+    """`command_velocity` for batches of states (arguments as `rollout_observation`'s): two
+    [...] arrays, along the command and across it."""
     raise NotImplementedError
 
 
@@ -673,13 +687,29 @@ class Walk(_AntTask):
     """The unit vector of the heading, in the torso's yaw frame."""
     return physics.egocentric((self._cos, self._sin))
 
-  def rollout_command(self, qpos, orientation, goal):
+  def world_command(self):
+    """The heading's unit vector (cos, sin) in the world frame."""
+    return np.array([self._cos, self._sin])
+
+  def _rollout_heading(self, command):
+    if command is None:
+      return self._cos, self._sin
+    command = np.asarray(command, np.float64)
+    return command[..., 0], command[..., 1]
+
+  def rollout_command(self, qpos, orientation, goal, command=None):
     del qpos, goal
-    return to_yaw_frame(orientation, np.broadcast_to((self._cos, self._sin),
-                                                     orientation.shape[:-1] + (2,)))
+    vector = (self._cos, self._sin) if command is None else command
+    return to_yaw_frame(orientation, np.broadcast_to(vector, orientation.shape[:-1] + (2,)))
 
   def command_velocity(self, physics):
     return physics.velocity_along(self._cos, self._sin)
+
+  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
+    del qpos, goal
+    cos, sin = self._rollout_heading(command)
+    vx, vy = qvel[..., 0], qvel[..., 1]
+    return vx * cos + vy * sin, vy * cos - vx * sin
 
   def get_reward(self, physics):
     if self._fall_cost and physics.has_fallen():
@@ -688,7 +718,7 @@ class Walk(_AntTask):
     move, straight = self._move(forward), self._straight(sideways)
     return _upright_reward(physics) * (1 + 4 * move * straight) / 5
 
-  def rollout_reward(self, qpos, qvel, sensordata, goal=None):
+  def rollout_reward(self, qpos, qvel, sensordata, goal=None, command=None):
     """`get_reward` for batches of states, such as a planner's rollouts.
 
     Args:
@@ -696,13 +726,14 @@ class Walk(_AntTask):
       qvel: [..., nv] joint velocities, with the same leading dimensions.
       sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
       goal: Unused: walk tasks have none.
+      command: [..., 2] each state's heading as `world_command()` gives it, for states of
+        several episodes; None: this episode's.
 
     Returns:
       [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
     """
     del sensordata, goal
-    vx, vy = qvel[..., 0], qvel[..., 1]
-    forward, sideways = vx * self._cos + vy * self._sin, vy * self._cos - vx * self._sin
+    forward, sideways = self.rollout_command_velocity(qpos, qvel, command=command)
     move, straight = self._move.batch(forward), self._straight.batch(sideways)
     upright = rollout_upright(qpos)
     reward = _upright.batch(upright) * (1 + 4 * move * straight) / 5
@@ -782,7 +813,8 @@ class Goto(_AntTask):
     """The vector from the torso to the goal, in the torso's yaw frame."""
     return physics.egocentric(physics.goal_vector())
 
-  def rollout_command(self, qpos, orientation, goal):
+  def rollout_command(self, qpos, orientation, goal, command=None):
+    del command  # The goal is the command.
     if goal is None:
       raise ValueError('Goto observations need the goal.')
     return to_yaw_frame(orientation, np.asarray(goal, np.float64) - qpos[..., :2])
@@ -792,6 +824,18 @@ class Goto(_AntTask):
     x, y = physics.goal_vector()
     distance = math.hypot(x, y) or 1.0
     return physics.velocity_along(x / distance, y / distance)
+
+  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
+    del command
+    if goal is None:
+      raise ValueError('Goto needs the goal.')
+    goal = np.asarray(goal, np.float64)
+    x, y = goal[..., 0] - qpos[..., 0], goal[..., 1] - qpos[..., 1]
+    distance = np.hypot(x, y)
+    distance = np.where(distance > 0, distance, 1.0)
+    cos, sin = x / distance, y / distance
+    vx, vy = qvel[..., 0], qvel[..., 1]
+    return vx * cos + vy * sin, vy * cos - vx * sin
 
   def success(self, physics):
     """Whether the torso is within the goal radius (success when true at the episode's end)."""
@@ -807,7 +851,7 @@ class Goto(_AntTask):
               (1 - arrived) * self._approach(towards))
     return _upright_reward(physics) * shaped / 2
 
-  def rollout_reward(self, qpos, qvel, sensordata, goal):
+  def rollout_reward(self, qpos, qvel, sensordata, goal, command=None):
     """`get_reward` for batches of states, such as a planner's rollouts.
 
     Args:
@@ -816,11 +860,12 @@ class Goto(_AntTask):
       sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
       goal: [..., 2] goal (x, y), broadcast against the states. It is an argument because
         rollouts do not carry the mocap goal (mujoco's full physics state leaves it out).
+      command: Unused: the goal is the command.
 
     Returns:
       [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
     """
-    del sensordata
+    del sensordata, command
     if goal is None:
       raise ValueError('Goto rewards need the goal.')
     goal = np.asarray(goal, np.float64)
@@ -916,6 +961,15 @@ class Joystick(_AntTask):
     """The commanded velocity (vx, vy) in the world frame, m/s."""
     return self._command.copy()
 
+  @property
+  def push_speed(self):
+    """The size of the random kicks (m/s); 0: none."""
+    return self._push_speed
+
+  def world_command(self):
+    """The commanded velocity (vx, vy) in the world frame, m/s."""
+    return self._command.copy()
+
   def set_command(self, velocity):
     """Commands the world-frame velocity (vx, vy) in m/s, up to `top_speed` in size.
 
@@ -941,8 +995,7 @@ class Joystick(_AntTask):
           margin=max(_MIN_MARGIN, min(_DRIFT_MARGIN, speed)), value_at_margin=0.1,
           sigmoid='gaussian')
     else:
-      self._still = rewards.make_tolerance(margin=_MIN_MARGIN, value_at_margin=0.1,
-                                           sigmoid='gaussian')
+      self._still = _joystick_still
 
   def _draw_command(self):
     choice, heading, share = self.random.uniform(size=3)
@@ -972,16 +1025,32 @@ class Joystick(_AntTask):
     """The commanded velocity over `top_speed`, in the torso's yaw frame."""
     return physics.egocentric(self._scaled_command)
 
-  def rollout_command(self, qpos, orientation, goal):
+  def rollout_command(self, qpos, orientation, goal, command=None):
     del qpos, goal
-    return to_yaw_frame(orientation, np.broadcast_to(self._scaled_command,
-                                                     orientation.shape[:-1] + (2,)))
+    scaled = (self._scaled_command if command is None else
+              np.asarray(command, np.float64) / self._top_speed)
+    return to_yaw_frame(orientation, np.broadcast_to(scaled, orientation.shape[:-1] + (2,)))
+
+  def _rollout_unit(self, command):
+    """Whether each command moves, its speed (1 for a standing one) and its unit vector."""
+    command = np.asarray(self._command if command is None else command, np.float64)
+    speed = np.hypot(command[..., 0], command[..., 1])
+    moving = speed > 0
+    speed = np.where(moving, speed, 1.0)
+    return moving, speed, command[..., 0] / speed, command[..., 1] / speed
 
   def command_velocity(self, physics):
     """Speed along the command and across it; for a standing command, 0 and the whole speed."""
     if not self._speed:
       return 0.0, math.hypot(*physics.horizontal_velocity())
     return physics.velocity_along(*self._unit)
+
+  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
+    del qpos, goal
+    moving, _, ux, uy = self._rollout_unit(command)
+    vx, vy = qvel[..., 0], qvel[..., 1]
+    along, across = vx * ux + vy * uy, vy * ux - vx * uy
+    return np.where(moving, along, 0.0), np.where(moving, across, np.hypot(vx, vy))
 
   def get_reward(self, physics):
     if self._fall_cost and physics.has_fallen():
@@ -993,16 +1062,19 @@ class Joystick(_AntTask):
       track = self._still(math.hypot(*physics.horizontal_velocity()))
     return _upright_reward(physics) * (1 + 4 * track) / 5
 
-  def rollout_reward(self, qpos, qvel, sensordata, goal=None):
-    """`get_reward` for batches of states under the current command (see Walk's)."""
+  def rollout_reward(self, qpos, qvel, sensordata, goal=None, command=None):
+    """`get_reward` for batches of states (see Walk's); `command` [..., 2] is each state's
+    commanded velocity (`world_command()`), for states of several episodes; None: this one's."""
     del sensordata, goal
+    # A standing command's kernels get a speed of 1, whose values np.where then drops.
+    moving, speed, ux, uy = self._rollout_unit(command)
     vx, vy = qvel[..., 0], qvel[..., 1]
-    if self._speed:
-      ux, uy = self._unit
-      track = (self._move.batch(vx * ux + vy * uy) *
-               self._straight.batch(vy * ux - vx * uy))
-    else:
-      track = self._still.batch(np.hypot(vx, vy))
+    move = rewards.batch_tolerance(vx * ux + vy * uy, bounds=(speed, speed), margin=speed,
+                                   sigmoid='linear', value_at_margin=0)
+    straight = rewards.batch_tolerance(
+        vy * ux - vx * uy, margin=np.maximum(_MIN_MARGIN, np.minimum(_DRIFT_MARGIN, speed)),
+        value_at_margin=0.1, sigmoid='gaussian')
+    track = np.where(moving, move * straight, _joystick_still.batch(np.hypot(vx, vy)))
     upright = rollout_upright(qpos)
     reward = _upright.batch(upright) * (1 + 4 * track) / 5
     if self._fall_cost:

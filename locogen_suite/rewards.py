@@ -144,6 +144,28 @@ def make_tolerance(bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_m
   return _DmControl(*arguments)
 
 
+def batch_tolerance(x, bounds=(0.0, 0.0), margin=1.0, sigmoid='gaussian', value_at_margin=0.1):
+  """`make_tolerance(...).batch(x)` with bounds and margins that are arrays, broadcast against x.
+
+  It scores states of several episodes at once, each with its own parameters (such as the speed
+  a joystick command sets). The margins must be positive; the sigmoid is gaussian or linear.
+  """
+  lower, upper = np.asarray(bounds[0], np.float64), np.asarray(bounds[1], np.float64)
+  margin = np.asarray(margin, np.float64)
+  if np.any(lower > upper):
+    raise ValueError('Lower bound must be <= upper bound.')
+  if not np.all(margin > 0):
+    raise ValueError('`margin` must be positive.')
+  if sigmoid == 'gaussian' and 0 < value_at_margin < 1:
+    kind = _Gaussian
+  elif sigmoid == 'linear' and 0 <= value_at_margin < 1:
+    kind = _Linear
+  else:
+    raise ValueError(f'batch_tolerance takes a gaussian or linear sigmoid, with value_at_margin '
+                     f'in (0, 1) or [0, 1); got {sigmoid!r}, {value_at_margin!r}.')
+  return kind((lower, upper), margin, sigmoid, value_at_margin).batch(x)
+
+
 def tolerance(x, bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_margin=0.1):
   """`dm_control.utils.rewards.tolerance` for a scalar x."""
   return make_tolerance(bounds, margin, sigmoid, value_at_margin)(x)

@@ -1,0 +1,226 @@
+"""RolloutEnvironment: one MuJoCo batch, the suite environments' time steps."""
+
+import functools
+import os
+
+import dm_env
+from dm_control import suite as dm_suite
+import numpy as np
+import pytest
+
+import locogen_suite
+from agents import environments
+from agents import experiment
+from agents import rollout_env
+from agents import training
+from agents import vector_env
+from locogen_suite import locogen_ant
+
+needs_batch = pytest.mark.skipif(rollout_env.mujoco_batch is None,
+                                 reason='this MuJoCo has no mujoco.batch (3.17 or later)')
+_POOL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
+                     'pretrained', 'start_states.npz')
+
+
+def _factory(task, **kwargs):
+  return functools.partial(environments.make_environment, 'locogen_ant', task, kwargs, 3)
+
+
+# Short time limits, so that both falls and time limits end episodes; the pool, fall costs and
+# frequent joystick command changes, so that each draw the tasks make is exercised.
+_TASKS = [
+    ('walk_pos_x', dict(time_limit=1.5)),
+    ('walk', dict(time_limit=2.0, start_states=_POOL, fall_cost=1.0)),
+    ('goto', dict(time_limit=1.5, goal_distance=(0.5, 2.0))),
+    ('joystick', dict(time_limit=2.0, change_interval=0.3, stand_probability=0.3,
+                      fall_cost=0.5)),
+]
+
+
+@needs_batch
+@pytest.mark.parametrize('task,kwargs', _TASKS)
+def test_time_steps_equal_the_suite_environments(task, kwargs):
+  num_envs, steps = 6, 160
+  make = _factory(task, **kwargs)
+  rng = np.random.default_rng(0)
+  # Half the environments thrash (and fall), half barely move (and reach the time limit).
+  scale = np.where(np.arange(num_envs) < num_envs // 2, 1.5, 0.15)[:, None]
+  info = environments.command_velocity
+  with rollout_env.RolloutEnvironment(make, num_envs, num_threads=2, info=info) as batch, \
+       vector_env.BatchedEnvironment(make, num_envs, 0, info=info) as suite:
+    assert batch.observation_spec() == suite.observation_spec()
+    assert batch.action_spec() == suite.action_spec()
+    pairs = [(batch.reset(), suite.reset())]
+    infos = [(dict(batch.info), dict(suite.info))]
+    for _ in range(steps):
+      action = rng.normal(size=(num_envs, 8)) * scale
+      pairs.append((batch.step(action), suite.step(action)))
+      infos.append((dict(batch.info), dict(suite.info)))
+    for (ours, theirs), (our_info, their_info) in zip(pairs, infos):
+      np.testing.assert_array_equal(ours.step_type, theirs.step_type)
+      np.testing.assert_array_equal(ours.discount, theirs.discount)
+      np.testing.assert_allclose(ours.reward, theirs.reward, rtol=0, atol=1e-6)
+      assert ours.observation.keys() == theirs.observation.keys()
+      for key, value in theirs.observation.items():
+        assert ours.observation[key].dtype == value.dtype
+        np.testing.assert_allclose(ours.observation[key], value, rtol=0, atol=1e-9, err_msg=key)
+      assert our_info.keys() == their_info.keys() == {'speed', 'drift'}
+      for key, value in their_info.items():
+        np.testing.assert_allclose(our_info[key], value, rtol=0, atol=1e-9, err_msg=key)
+    # The same random streams: every episode drew what the suite's drew.
+    for ours, theirs in zip(batch.random_states(), suite.random_states()):
+      assert ours[2] == theirs[2] and np.array_equal(ours[1], theirs[1])
+  last = np.array([theirs.step_type == dm_env.StepType.LAST for _, theirs in pairs])
+  discount = np.array([theirs.discount for _, theirs in pairs])
+  assert (last & (discount == 0)).sum() >= 3  # Falls,
+  assert (last & (discount == 1)).sum() >= 3  # and time limits.
+
+
+@needs_batch
+def test_start_states_and_commands_are_the_episodes():
+  make = _factory('walk', start_states=_POOL, start_probability=0.5)
+  with rollout_env.RolloutEnvironment(make, 8) as batch, \
+       vector_env.BatchedEnvironment(make, 8) as suite:
+    batch.reset(), suite.reset()
+    started = batch.call(lambda env: env.task.start_index)
+    assert started == suite.call(lambda env: env.task.start_index)
+    assert any(s is None for s in started) and any(s is not None for s in started)
+    headings = batch.call(lambda env: env.task.heading)
+    assert headings == suite.call(lambda env: env.task.heading)
+    assert len(set(headings)) == 8
+
+
+@needs_batch
+@pytest.mark.parametrize('action,message', [
+    (np.zeros((4, 7)), 'shape'), (np.full((4, 8), np.nan), 'NaN or inf'),
+    (np.zeros((4, 8), complex), 'real numbers'), (np.full((4, 8), 'a'), 'real numbers')])
+def test_bad_actions_raise_as_batched_environments_do(action, message):
+  make = _factory('walk_pos_x')
+  with rollout_env.RolloutEnvironment(make, 4) as batch, \
+       vector_env.BatchedEnvironment(make, 4) as suite:
+    batch.reset(), suite.reset()
+    errors = []
+    for env in (batch, suite):
+      with pytest.raises(ValueError, match=message) as raised:
+        env.step(action)
+      errors.append(str(raised.value))
+    assert errors[0] == errors[1]
+    # Nothing moved: the next step is the suite's.
+    action = np.full((4, 8), 0.3)
+    np.testing.assert_allclose(batch.step(action).observation['joint_angles'],
+                               suite.step(action).observation['joint_angles'], atol=1e-12)
+
+
+@needs_batch
+def test_call_sees_the_batch_state_and_keeps_what_it_changes():
+  make = _factory('goto')
+  with rollout_env.RolloutEnvironment(make, 3) as batch, \
+       vector_env.BatchedEnvironment(make, 3) as suite:
+    batch.reset(), suite.reset()
+    for _ in range(5):
+      timestep = batch.step(np.full((3, 8), 0.2))
+      suite.step(np.full((3, 8), 0.2))
+    heights = batch.call(lambda env: float(env.physics.torso_height()[0]))
+    np.testing.assert_allclose(heights, timestep.observation['torso_height'][:, 0], atol=1e-12)
+    goals = [(1.0, 2.0), (-3.0, 0.5), (0.0, -1.0)]
+    for env in (batch, suite):
+      env.call(lambda env, goal: env.physics.set_goal_position(goal), goals)
+    ours, theirs = batch.step(np.zeros((3, 8))), suite.step(np.zeros((3, 8)))
+    np.testing.assert_allclose(ours.observation['command'], theirs.observation['command'],
+                               atol=1e-9)
+    np.testing.assert_allclose(ours.reward, theirs.reward, atol=1e-6)
+
+
+@needs_batch
+def test_random_states_round_trip():
+  make = _factory('joystick')
+  with rollout_env.RolloutEnvironment(make, 3) as batch:
+    batch.reset()
+    saved = batch.random_states()
+    first = batch.call(lambda env: env.task.random.uniform())
+    batch.set_random_states(saved)
+    assert batch.call(lambda env: env.task.random.uniform()) == first
+
+
+def _mixed(index):
+  return locogen_suite.load('locogen_ant', 'walk', task_kwargs={
+      'random': index, 'target_speed': 3.0 if index < 2 else 2.0})
+
+
+@needs_batch
+def test_environments_must_share_their_task():
+  with pytest.raises(ValueError, match='environment 2: its task or model differs'):
+    rollout_env.RolloutEnvironment(_mixed, 3)
+
+
+def _flat(index):
+  return locogen_suite.load('locogen_ant', 'walk', task_kwargs={'random': index},
+                            environment_kwargs={'flat_observation': True})
+
+
+def _other_info(env):
+  return {'height': float(env.physics.torso_height()[0])}
+
+
+@needs_batch
+@pytest.mark.parametrize('make,info,reason', [
+    (_factory('joystick', push_speed=0.5), None, 'pushes'),
+    (_flat, None, 'observations'),
+    (lambda index: dm_suite.load('cartpole', 'balance'), None, 'twins'),
+    (_factory('walk'), _other_info, "'_other_info' has no batched twin")])
+def test_what_it_cannot_step_is_said(make, info, reason):
+  assert reason in rollout_env.unsupported(make(0), info)
+  with pytest.raises(ValueError, match=reason):
+    rollout_env.RolloutEnvironment(make, 2, info=info)
+
+
+def test_training_batches_its_own_task_where_it_can(monkeypatch):
+  config = experiment.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0)
+  expected = (rollout_env.RolloutEnvironment if rollout_env.mujoco_batch is not None else
+              vector_env.BatchedEnvironment)
+  with training.batched_environment(config) as environment:
+    assert type(environment) is expected  # pylint: disable=unidiomatic-typecheck
+  pushes = experiment.TrainConfig(task='joystick', num_envs=2, num_workers=0,
+                                  task_kwargs={'push_speed': 0.5})
+  with training.batched_environment(pushes) as environment:
+    assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
+  # A method's own factory keeps the worker processes.
+  with training.batched_environment(config, _factory('walk_pos_x')) as environment:
+    assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
+  # Without mujoco.batch (MuJoCo before 3.17), the run falls back.
+  monkeypatch.setattr(rollout_env, 'mujoco_batch', None)
+  assert 'no mujoco.batch' in rollout_env.unsupported(_factory('walk')(0))
+  with training.batched_environment(config) as environment:
+    assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
+
+
+@pytest.mark.parametrize('task', ['walk', 'joystick', 'goto'])
+def test_twins_score_each_state_with_its_own_command(task):
+  envs = [locogen_suite.load('locogen_ant', task, task_kwargs={'random': i, 'fall_cost': 1.0}
+                             if task != 'goto' else {'random': i}) for i in range(10)]
+  rng = np.random.default_rng(0)
+  states, expected = [], []
+  for env in envs:
+    env.reset()
+    for _ in range(rng.integers(1, 40)):
+      if env.step(rng.uniform(-1, 1, 8)).last():
+        break
+    physics = env.physics
+    goal = physics.goal_position() if task == 'goto' else np.zeros(2)
+    command = env.task.world_command()
+    states.append((physics.data.qpos.copy(), physics.data.qvel.copy(), goal,
+                   np.zeros(2) if command is None else command))
+    expected.append((env.task.get_reward(physics), env.task.get_observation(physics),
+                     env.task.command_velocity(physics)))
+  qpos, qvel, goal, command = (np.array(x) for x in zip(*states))
+  task = envs[0].task
+  np.testing.assert_allclose(task.rollout_reward(qpos, qvel, None, goal, command),
+                             [e[0] for e in expected], rtol=0, atol=1e-9)
+  observation = task.rollout_observation(qpos, qvel, goal, command)
+  for key in observation:
+    np.testing.assert_allclose(observation[key], [e[1][key] for e in expected], atol=1e-9)
+  np.testing.assert_allclose(np.stack(task.rollout_command_velocity(qpos, qvel, goal, command), -1),
+                             [e[2] for e in expected], rtol=0, atol=1e-9)
+  if isinstance(task, locogen_ant.Joystick):  # Standing and moving commands alike.
+    speeds = np.hypot(*command.T)
+    assert (speeds == 0).any() or len(set(speeds)) > 1
