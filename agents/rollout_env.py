@@ -47,8 +47,9 @@ except ImportError:
 _TASKS = (locogen_ant.Walk, locogen_ant.Goto, locogen_ant.Joystick)
 # The whole state a step continues from, solver warm start included.
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-_DIVERGED = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
-                              mujoco.mjtWarning.mjWARN_BADQACC)]
+# The warnings that mean a divergence, which MuJoCo numbers next to each other.
+_DIVERGED = slice(int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQACC) + 1)
+assert _DIVERGED.stop - _DIVERGED.start == 3
 _MAXVAL = 1e10  # mjMAXVAL: a larger position or velocity is bad, and MuJoCo resets the data.
 
 
@@ -173,8 +174,9 @@ class _RolloutGroup:
       self._batch.step(moving if len(restarting) else None, nstep=self._substeps)
     qpos, qvel = self._qpos.copy(), self._qvel.copy()
     # The suite's mj_step1 ends each step: a bad position or velocity resets the data there.
-    bad = moving[~((np.abs(qpos[moving]) <= _MAXVAL).all(1) & (np.abs(qvel[moving]) <= _MAXVAL)
-                   .all(1))]
+    # (NaN fails `<=` too.)
+    good = (np.abs(qpos) <= _MAXVAL).all(1) & (np.abs(qvel) <= _MAXVAL).all(1)
+    bad = np.flatnonzero(~good & ~self._reset_next)
     if len(bad):
       self._batch.forward(bad, stage=mujoco.mjtStage.mjSTAGE_VEL)
       qpos[bad], qvel[bad] = self._qpos[bad], self._qvel[bad]
@@ -185,7 +187,7 @@ class _RolloutGroup:
         self._command[index] = env.task.world_command()
     command = None if self._has_goal else self._command
     reward = self._task.rollout_reward(qpos, qvel, None, self._goal, command)
-    diverged = (self._batch.warning[:, _DIVERGED, 1] > 0).any(1)
+    diverged = self._batch.warning[:, _DIVERGED, 1].any(1)
     terminated = locogen_ant.rollout_fallen(qpos) | diverged
     self._steps += 1
     timed_out = self._steps >= self._step_limit
@@ -253,3 +255,8 @@ class RolloutEnvironment(vector_env.BatchedEnvironment):
     self._broken = None
     self._out_of_step = False
     self.info = {}
+
+  def _step(self, actions):
+    # One group: its time step is the batch's, with nothing to slice or stack.
+    timestep, self.info = self._groups[0].step(actions)
+    return timestep

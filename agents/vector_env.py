@@ -315,12 +315,16 @@ class BatchedEnvironment:
     if self._broken is not None:
       raise RuntimeError(f'A step failed partway ({self._broken}), so some environments moved '
                          'and others did not: call reset() first.')
-    chunks = self._split(self._check(actions))
+    actions = self._check(actions)
     try:
-      return self._gather(self._run('step', chunks))
+      return self._step(actions)
     except BaseException as error:
       self._mark_broken(error)
       raise
+
+  def _step(self, actions):
+    """Steps every group with its slice of the checked `actions`; returns the whole batch."""
+    return self._gather(self._run('step', self._split(actions)))
 
   def call(self, function, arguments=None):
     """`[function(env) for env in envs]`, or `function(env, argument)` with one argument per

@@ -1092,15 +1092,35 @@ def rollout_upright(qpos):
   return (w * w - x * x - y * y + z * z) / (w * w + x * x + y * y + z * z)
 
 
+def _rotation_terms():
+  """[16, 9]: entry e (row-major) of the rotation matrix of a unit quaternion q = (w, x, y, z) is
+  identity_e + sum_ab terms[4a + b, e] q_a q_b."""
+  w, x, y, z = range(4)
+  entries = [((y, y, -2), (z, z, -2)), ((x, y, 2), (w, z, -2)), ((x, z, 2), (w, y, 2)),
+             ((x, y, 2), (w, z, 2)), ((x, x, -2), (z, z, -2)), ((y, z, 2), (w, x, -2)),
+             ((x, z, 2), (w, y, -2)), ((y, z, 2), (w, x, 2)), ((x, x, -2), (y, y, -2))]
+  terms = np.zeros((16, 9))
+  for entry, products in enumerate(entries):
+    for a, b, weight in products:
+      terms[4 * a + b, entry] = weight
+  return terms
+
+
+_ROTATION_TERMS = _rotation_terms()
+_IDENTITY = np.eye(3).ravel()
+
+
 def rollout_orientation(qpos):
   """`Physics.torso_orientation` for batches of qpos [..., nq]: the rotation matrix of the free
-  joint's normalised quaternion (w, x, y, z), flattened row-major, as MuJoCo forms xmat."""
-  quaternion = qpos[..., 3:7] / np.linalg.norm(qpos[..., 3:7], axis=-1, keepdims=True)
-  w, x, y, z = (quaternion[..., i] for i in range(4))
-  return np.stack([
-      1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-      2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-      2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)
+  joint's normalised quaternion (w, x, y, z), flattened row-major, as MuJoCo forms xmat.
+
+  One matrix product of the quaternion's pairwise products, over their sum of squares (the
+  normalisation), costs a third of forming the nine entries one by one.
+  """
+  quaternion = qpos[..., 3:7]
+  products = (quaternion[..., :, None] * quaternion[..., None, :]).reshape(
+      quaternion.shape[:-1] + (16,))
+  return products @ _ROTATION_TERMS / products[..., ::5].sum(-1, keepdims=True) + _IDENTITY
 
 
 def rollout_fallen(qpos):

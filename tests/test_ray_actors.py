@@ -123,8 +123,12 @@ def _tiny_run(workdir, **actors):
   return experiment.train(config, progress=False)
 
 
-def test_same_training_run_as_local_workers(ray, tmp_path):
+def test_same_training_run_as_local_workers(ray, tmp_path, monkeypatch):
   del ray
+  # Local workers, not the default rollout batch: its observations and rewards equal the suite's
+  # only to rounding, so a training's later steps part from the actors' in the last digits.
+  from agents import rollout_env  # pylint: disable=g-import-not-at-top
+  monkeypatch.setattr(rollout_env, 'unsupported', lambda *unused: 'workers')
   _tiny_run(tmp_path / 'local')
   _tiny_run(tmp_path / 'ray', actors='ray', num_actors=2)
   timing = {'steps_per_second', 'wall_seconds'}
