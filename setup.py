@@ -19,7 +19,10 @@ setuptools.setup(
         'Programming Language :: Python :: 3 :: Only',
         'Topic :: Scientific/Engineering :: Artificial Intelligence',
     ],
-    python_requires='>=3.9',
+    # Each lower end below is a version the tests were run on, and BUILD_NOTES.md ("Tested
+    # versions") says which tests; the upper ends are open, and CI tests what pip resolves at every
+    # submission. Python 3.11 is the only one tested: older ones may work, unchecked.
+    python_requires='>=3.11',
     # The MJCF models live in the top-level xml/ folder (data only, no __init__.py: a package
     # named `xml` would shadow the standard library). locogen_suite/models is a symlink to it, so
     # both editable and regular installs reach them as the resource package locogen_suite.models.
@@ -30,25 +33,25 @@ setuptools.setup(
     package_data={'locogen_suite.models': ['*.xml', 'common/*.xml'],
                   'agents': ['pretrained/*.pt', 'pretrained/*.json', 'pretrained/*.md']},
     install_requires=[
-        'dm-control>=1.0.14',
-        'mujoco>=3.0',
-        'numpy>=1.23',
-        'absl-py>=1.0',
-        'lxml',
+        'dm-control>=1.0.37',  # The release that follows MuJoCo 3.5.0 (each follows one).
+        'mujoco>=3.5.0',  # The first whose Python bindings have mj_copyData (the planner's).
+        'numpy>=1.26.4',
+        'absl-py>=1.4.0',
+        'lxml>=4.9.4',
     ],
     extras_require={
         # torch is the agents' dependency only; ask for a range so an installed CPU wheel is used.
-        'agents': ['torch>=2.1'],
-        'gym': ['gymnasium>=1.0', 'shimmy[dm-control]>=1.3'],
-        'video': ['imageio>=2.20', 'imageio-ffmpeg'],
-        'plots': ['matplotlib>=3.5'],
-        'sb3': ['stable-baselines3>=2.3'],
-        'test': ['pytest>=7'],
+        'agents': ['torch>=2.13.0'],
+        'gym': ['gymnasium>=1.0.0', 'shimmy[dm-control]>=2.0.0'],
+        'video': ['imageio>=2.31.0', 'imageio-ffmpeg>=0.4.9'],
+        'plots': ['matplotlib>=3.7.5'],
+        'sb3': ['stable-baselines3>=2.4.0'],
+        'test': ['pytest>=7.4.4'],
         # Ray core only, for --actors=ray (agents/ray_env.py); 'ray[default]' adds the dashboard.
-        'distributed': ['ray>=2.40,<3'],
-        'all': ['torch>=2.1', 'gymnasium>=1.0', 'shimmy[dm-control]>=1.3', 'imageio>=2.20',
-                'imageio-ffmpeg', 'matplotlib>=3.5', 'stable-baselines3>=2.3', 'pytest>=7',
-                'ray>=2.40,<3'],
+        'distributed': ['ray>=2.40.0,<3'],
+        'all': ['torch>=2.13.0', 'gymnasium>=1.0.0', 'shimmy[dm-control]>=2.0.0',
+                'imageio>=2.31.0', 'imageio-ffmpeg>=0.4.9', 'matplotlib>=3.7.5',
+                'stable-baselines3>=2.4.0', 'pytest>=7.4.4', 'ray>=2.40.0,<3'],
     },
     # No gymnasium.envs entry point: Gymnasium 1.0 dropped plugin loading. `import locogen_suite`
     # registers the ids (locogen_suite/gym_envs.py), and so does naming the module in the id,
