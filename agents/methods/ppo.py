@@ -11,7 +11,9 @@ PRESET = dict(hidden=(128, 128), activation='tanh')
 POLICY_KINDS = {}
 # --init_policy starts the run from a policy file's network (training.initialize_policy).
 FINE_TUNES = True
-CONTROLLERS = {}
+# The joystick run's policy on goto (agents/command_to_goto.py); as walk_command.pt it drives the
+# walk and joystick tasks unchanged.
+CONTROLLERS = {'command': 'goto_command.pt'}
 
 
 def learner_factory(config, make_policy=None):
