@@ -43,14 +43,14 @@ setuptools.setup(
         # torch is the agents' dependency only; ask for a range so an installed CPU wheel is used.
         'agents': ['torch>=2.13.0'],
         'gym': ['gymnasium>=1.0.0', 'shimmy[dm-control]>=2.0.0'],
-        'video': ['imageio>=2.31.0', 'imageio-ffmpeg>=0.4.9'],
+        'video': ['imageio>=2.31.0', 'imageio-ffmpeg>=0.5.1'],
         'plots': ['matplotlib>=3.7.5'],
         'sb3': ['stable-baselines3>=2.4.0'],
         'test': ['pytest>=7.4.4'],
         # Ray core only, for --actors=ray (agents/ray_env.py); 'ray[default]' adds the dashboard.
         'distributed': ['ray>=2.40.0,<3'],
         'all': ['torch>=2.13.0', 'gymnasium>=1.0.0', 'shimmy[dm-control]>=2.0.0',
-                'imageio>=2.31.0', 'imageio-ffmpeg>=0.4.9', 'matplotlib>=3.7.5',
+                'imageio>=2.31.0', 'imageio-ffmpeg>=0.5.1', 'matplotlib>=3.7.5',
                 'stable-baselines3>=2.4.0', 'pytest>=7.4.4', 'ray>=2.40.0,<3'],
     },
     # No gymnasium.envs entry point: Gymnasium 1.0 dropped plugin loading. `import locogen_suite`
