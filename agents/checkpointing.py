@@ -8,9 +8,10 @@ A second key, far from the hash in the file (`MARK_KEY`), says that a hash must 
 damage to the hash's own name cannot make a file pass for an old one.
 
 Sizes are checked before anything is allocated by them: the file (`MAX_FILE_BYTES`), what its
-archive declares it expands to (the same limit), and the tensors torch.load returns, counted by
-their shapes (a stride-0 view of a 4-byte storage can declare 40 GB), with at most `MAX_VALUES`
-values nested at most `MAX_DEPTH` deep. `policies` checks a network's sizes before building it.
+archive declares it expands to (the same limit), its records (`MAX_RECORDS`) and its pickle
+(`MAX_PICKLE_BYTES`), and the tensors torch.load returns, counted by their shapes (a stride-0
+view of a 4-byte storage can declare 40 GB), with at most `MAX_VALUES` values nested at most
+`MAX_DEPTH` deep. `policies` checks a network's sizes before building it.
 """
 
 import hashlib
@@ -33,6 +34,11 @@ _ZIP_MAGIC = b'PK\x03\x04'  # torch.save writes a zip archive.
 MAX_FILE_BYTES = 256 << 20
 MAX_VALUES = 100_000  # Dict keys and values, list items; a SAC checkpoint holds 742.
 MAX_DEPTH = 100  # Nesting; a checkpoint nests 6 deep. Hashing recurses, so this bounds it.
+# torch.load unpickles in Python, at a few microseconds an opcode of 2 bytes: the SAC
+# checkpoint's pickle is 12 kB, and 512 KiB takes under a second. Records: it has 102.
+MAX_PICKLE_BYTES = 512 << 10
+MAX_RECORDS = 10_000
+_RECORD_MAGIC = b'PK\x01\x02'  # Starts each entry of a zip's central directory.
 _warned = set()
 
 
@@ -108,16 +114,27 @@ def read(path):
 
 
 def _check_archive(data, path):
-  """Refuses an archive that expands past MAX_FILE_BYTES; torch allocates each record's size."""
+  """Refuses an archive of more than MAX_RECORDS records, that expands past MAX_FILE_BYTES (torch
+  allocates each record's size), or whose pickle is longer than MAX_PICKLE_BYTES."""
+  records = data.count(_RECORD_MAGIC)  # An upper bound, counted before zipfile lists them.
+  if records > MAX_RECORDS:
+    raise CheckpointError(f'{path!r}: its archive holds up to {records:,} records, past the limit '
+                          f'of {MAX_RECORDS:,} (MAX_RECORDS in agents/checkpointing.py).')
   try:
-    declared = sum(info.file_size for info in zipfile.ZipFile(io.BytesIO(data)).infolist())
+    infos = zipfile.ZipFile(io.BytesIO(data)).infolist()
   except Exception as e:  # pylint: disable=broad-except
     # Damaged archives raise almost anything (BadZipFile, ValueError, struct.error, EOFError...).
     reason = (str(e).strip().splitlines() or [''])[0][:200]
     raise CheckpointError(f'Checkpoint {path!r} is corrupt, truncated or not a locogen '
                           f'checkpoint ({type(e).__name__}: {reason}).') from None
+  declared = sum(info.file_size for info in infos)
   if declared > MAX_FILE_BYTES:  # torch.save stores records uncompressed; a crafted one need not.
     raise _too_large(path, 'its archive expands to', declared, MAX_FILE_BYTES)
+  for info in infos:
+    if info.filename.endswith('data.pkl') and info.file_size > MAX_PICKLE_BYTES:
+      raise CheckpointError(
+          f'{path!r}: its pickle ({info.filename}) is {info.file_size:,} bytes, past the limit '
+          f'of {MAX_PICKLE_BYTES:,} (MAX_PICKLE_BYTES in agents/checkpointing.py).')
 
 
 def _name(entry):
