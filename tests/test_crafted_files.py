@@ -163,6 +163,17 @@ def _craft(folder):
   _torch_archive(os.path.join(folder, 'laughs.pt'), _pickled_dict(laughs))
   cases['shared_references'] = ('checkpoint', 'laughs.pt')
 
+  # A pickle of 1M references to one list, 2 MiB deflated to 2 kB: torch unpickles in Python.
+  _torch_archive(os.path.join(folder, 'long.pt'),
+                 _pickled_dict(b'](]q\x00' + b'h\x00' * (1 << 20) + b'e'))
+  cases['long_pickle'] = ('checkpoint', 'long.pt')
+
+  # 20000 empty records, each listed by zipfile and by torch's reader.
+  with zipfile.ZipFile(os.path.join(folder, 'records.pt'), 'w') as archive:
+    for i in range(20_000):
+      archive.writestr(f'archive/{i}', b'')
+  cases['many_records'] = ('checkpoint', 'records.pt')
+
   # Lists nested 5000 deep: hashing recurses.
   _torch_archive(os.path.join(folder, 'deep.pt'), _pickled_dict(b']' * 5000 + b'a' * 4999))
   cases['deep_nesting'] = ('checkpoint', 'deep.pt')
@@ -259,6 +270,11 @@ def _refusals(tmp_path_factory):
       f'{checkpointing.MAX_FILE_BYTES:,} bytes', 'MAX_FILE_BYTES']),
     ('deflated_archive', 'CheckpointError',
      ['its archive expands to', f'{checkpointing.MAX_FILE_BYTES:,} bytes', 'MAX_FILE_BYTES']),
+    ('long_pickle', 'CheckpointError',
+     ['its pickle (archive/data.pkl) is 2,097,', f'{checkpointing.MAX_PICKLE_BYTES:,}',
+      'MAX_PICKLE_BYTES']),
+    ('many_records', 'CheckpointError',
+     ['holds up to 20,000 records', f'{checkpointing.MAX_RECORDS:,}', 'MAX_RECORDS']),
     ('shared_references', 'CheckpointError',
      [f'more than {checkpointing.MAX_VALUES:,} values', 'MAX_VALUES']),
     ('deep_nesting', 'CheckpointError', [f'deeper than {checkpointing.MAX_DEPTH}', 'MAX_DEPTH']),
