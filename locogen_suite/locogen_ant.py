@@ -29,6 +29,7 @@ from lxml import etree
 import mujoco as mj
 import numpy as np
 
+from locogen_suite import array_files
 from locogen_suite import rewards
 
 _CONTROL_TIMESTEP = 0.05  # As in the original study; the model's timestep is 0.01 s.
@@ -555,12 +556,10 @@ def load_start_states(source):
   where = 'start_states'
   if isinstance(source, (str, bytes, os.PathLike)):
     where = f'start_states file {os.fsdecode(source)!r}'
-    try:
-      loaded = np.load(source, allow_pickle=False)
-      if isinstance(loaded, collections.abc.Mapping):  # A .npz; a .npy is one array.
-        with loaded:
-          loaded = {key: loaded[key] for key in ('qpos', 'qvel') if key in loaded}
-      source = loaded
+    try:  # Sizes checked before the data is read (array_files.MAX_START_STATES).
+      source = array_files.load(source, ('qpos', 'qvel'), where=where)
+    except array_files.TooLarge:
+      raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
       raise ValueError(f'{where} cannot be read as a .npz of arrays (it is never unpickled): '
                        f'{e}') from e
