@@ -1017,6 +1017,7 @@ class Joystick(_AntTask):
       physics.data.qvel[:2] += self._push_speed * np.array([math.cos(angle), math.sin(angle)])
 
   def after_step(self, physics):
+    super().after_step(physics)  # dm_control's: colours the Ant by reward, where asked.
     if self.random.uniform() < self._change_chance:
       self._draw_command()
 

@@ -26,6 +26,7 @@ from locogen_suite import rewards
 
 _DOMAIN = 'locogen_ant'
 _TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto')
+_ALL_TASKS = _TASKS + ('joystick',)  # tests/test_joystick.py has the joystick's own tests.
 _WALK_HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': math.pi, 'walk_pos_y': math.pi / 2,
                   'walk_neg_y': -math.pi / 2}
 _GOAL_GEOMS = ('goal', 'goal_pole')
@@ -112,8 +113,8 @@ def _warning_counts(physics):
           for name in ('mjWARN_BADQPOS', 'mjWARN_BADQVEL', 'mjWARN_BADQACC')}
 
 
-def test_the_domain_has_the_six_documented_tasks():
-  assert set(locogen_suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_TASKS)
+def test_the_domain_has_the_seven_documented_tasks():
+  assert set(locogen_suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_ALL_TASKS)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -429,7 +430,7 @@ def _proprioception(observation):
 
 def test_observation_keys_and_shapes_are_shared_by_every_task():
   specs = {}
-  for task_name in _TASKS:
+  for task_name in _ALL_TASKS:
     env = _env(task_name)
     observation = env.reset().observation
     assert list(observation)[-1] == 'command'
@@ -781,7 +782,7 @@ def test_dm_control_suite_loads_every_task():
     assert isinstance(env.physics, locogen_ant.Physics)
     env.reset()
     assert env.step(np.zeros(_NUM_ACTIONS)).reward is not None
-  assert set(suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_TASKS)
+  assert set(suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_ALL_TASKS)
 
 
 def test_reimporting_and_reloading_is_harmless():
