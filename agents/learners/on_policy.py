@@ -43,8 +43,11 @@ class OnPolicyLearner(core.Learner):
     self.network_config = network_config
     self.policy = make_policy(network_config)
     self.value = networks.ValueNetwork(network_config, self.policy.normalizer)
+    # The fused kernel: the same update to rounding, in 11% less CPU time per PPO update than
+    # the loop over parameters that is CPU's default (benchmarks/README.md, ppo_throughput.py).
     self.optimizer = torch.optim.Adam(
-        list(self.policy.parameters()) + list(self.value.parameters()), lr=learning_rate, eps=1e-5)
+        list(self.policy.parameters()) + list(self.value.parameters()), lr=learning_rate, eps=1e-5,
+        fused=True)
     self._dataset = dataset
     self._discount, self._lambda = discount, gae_lambda
     self._reward_scale = reward_scale
