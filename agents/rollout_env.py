@@ -128,6 +128,8 @@ class _RolloutGroup:
     self._command = np.zeros((num_envs, 2))
     # Tasks whose after_step draws (the joystick's command changes) are called after each step.
     self._after_step = type(first.task).after_step is not base.Task.after_step
+    self._tasks = [env.task for env in self.envs]
+    self._physics = [env.physics for env in self.envs]
     self._steps = np.zeros(num_envs, np.int64)
     self._reset_next = np.ones(num_envs, bool)
 
@@ -181,10 +183,11 @@ class _RolloutGroup:
       self._batch.forward(bad, stage=mujoco.mjtStage.mjSTAGE_VEL)
       qpos[bad], qvel[bad] = self._qpos[bad], self._qvel[bad]
     if self._after_step:
-      for index in moving:
-        env = self.envs[index]
-        env.task.after_step(env.physics)  # The joystick's does not read the physics.
-        self._command[index] = env.task.world_command()
+      moved = moving.tolist()
+      for index in moved:
+        self._tasks[index].after_step(self._physics[index])  # The joystick's reads no physics.
+      if moved:
+        self._command[moving] = [self._tasks[index].world_command() for index in moved]
     command = None if self._has_goal else self._command
     reward = self._task.rollout_reward(qpos, qvel, None, self._goal, command)
     diverged = self._batch.warning[:, _DIVERGED, 1].any(1)

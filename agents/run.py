@@ -55,7 +55,9 @@ flags.DEFINE_integer('num_steps', _DEFAULTS.num_steps, 'Environment steps to tra
 flags.DEFINE_integer('num_envs', _DEFAULTS.num_envs, 'Environments stepped together.',
                      lower_bound=1)
 flags.DEFINE_integer('num_workers', min(2, os.cpu_count() or 1),
-                     'Worker processes stepping the environments (0: in this process).',
+                     'Worker processes stepping the environments (0: in this process); for the '
+                     'walk, goto and joystick tasks of ppo, reinforce, flat and sac, the threads '
+                     'of the one MuJoCo batch that steps them (agents/rollout_env.py).',
                      lower_bound=0)
 flags.DEFINE_enum('actors', _DEFAULTS.actors, ['local', 'ray'],
                   'Where the environments run: local worker processes (--num_workers) or Ray '

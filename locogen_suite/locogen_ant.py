@@ -1018,7 +1018,8 @@ class Joystick(_AntTask):
 
   def after_step(self, physics):
     super().after_step(physics)  # dm_control's: colours the Ant by reward, where asked.
-    if self.random.uniform() < self._change_chance:
+    # random_sample() is uniform()'s draw (0 + 1 * it, exactly) at a sixth of its cost.
+    if self.random.random_sample() < self._change_chance:
       self._draw_command()
 
   def command(self, physics):
