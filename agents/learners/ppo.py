@@ -16,6 +16,9 @@ from agents import networks
 from agents.learners import on_policy
 
 
+_MIN_ADAPTIVE_LR, _MAX_ADAPTIVE_LR = 1e-5, 1e-2
+
+
 @dataclasses.dataclass
 class PPOConfig:
   """PPO's hyperparameters; the defaults train the locogen Ant primitives."""
@@ -34,6 +37,11 @@ class PPOConfig:
   # keeps the value regression well conditioned.
   reward_scale: float = 0.1
   anneal_learning_rate: bool = True
+  # Above 0: the learning rate follows the policy's change instead of a schedule. After each
+  # minibatch it is divided by 1.5 where approx_kl passed twice this, and multiplied by 1.5 where
+  # it stayed under half of it, within [1e-5, 1e-2] (the rule of PPO's adaptive KL penalty,
+  # applied to the step size as legged robots' PPO does). Replaces the annealing.
+  target_kl: float = 0.0
   rollout_length: int = 64  # Steps per environment between updates (x 64 envs: 4096).
 
 
@@ -44,7 +52,10 @@ class PPOLearner(on_policy.OnPolicyLearner):
                make_policy=networks.GaussianPolicy):
     super().__init__(network_config, dataset, config.learning_rate, config.discount,
                      config.gae_lambda, seed, config.reward_scale,
-                     total_updates if config.anneal_learning_rate else None, make_policy)
+                     total_updates if config.anneal_learning_rate and not config.target_kl
+                     else None, make_policy)
+    if config.target_kl < 0:
+      raise ValueError(f'target_kl must be >= 0, got {config.target_kl!r}.')
     self.config = config
 
   def step(self):
@@ -73,7 +84,11 @@ class PPOLearner(on_policy.OnPolicyLearner):
         policy_norm, _ = self._clip_and_step(loss, config.max_grad_norm)
 
         with torch.no_grad():  # The "k3" estimator of KL(old || new), as in CleanRL.
-          sums['approx_kl'] += float(((ratio - 1) - log_ratio).mean())
+          approx_kl = float(((ratio - 1) - log_ratio).mean())
+        sums['approx_kl'] += approx_kl
+        if config.target_kl:
+          self._adapt_learning_rate(approx_kl)
+        with torch.no_grad():
           sums['clip_fraction'] += float(((ratio - 1).abs() > config.clip_epsilon).float().mean())
         sums['policy_loss'] += policy_loss.item()
         sums['value_loss'] += value_loss.item()
@@ -81,5 +96,17 @@ class PPOLearner(on_policy.OnPolicyLearner):
         sums['policy_grad_norm'] += policy_norm
         count += 1
     metrics = {k: v / count for k, v in sums.items()}
+    if config.target_kl:
+      learning_rate = self.optimizer.param_groups[0]['lr']
     metrics.update(batch_size=n, learning_rate=learning_rate)
     return self._finish(samples, metrics)
+
+  def _adapt_learning_rate(self, approx_kl):
+    """Steps the learning rate towards the one whose updates move the policy by target_kl."""
+    learning_rate = self.optimizer.param_groups[0]['lr']
+    if approx_kl > 2 * self.config.target_kl:
+      learning_rate = max(_MIN_ADAPTIVE_LR, learning_rate / 1.5)
+    elif approx_kl < self.config.target_kl / 2:
+      learning_rate = min(_MAX_ADAPTIVE_LR, learning_rate * 1.5)
+    for group in self.optimizer.param_groups:
+      group['lr'] = learning_rate

@@ -1,0 +1,71 @@
+"""PPO's learning rate that follows the policy's change (PPOConfig.target_kl)."""
+
+import numpy as np
+import pytest
+import torch
+
+from agents import actors
+from agents import adders
+from agents import agent as agent_lib
+from agents import environment_loop
+from agents import networks
+from agents import vector_env
+from agents.learners import ppo
+from tests import fake_envs
+
+
+def _reach_learner(**overrides):
+  config = ppo.PPOConfig(**dict(dict(rollout_length=32, num_epochs=4, num_minibatches=4,
+                                     learning_rate=1e-3, reward_scale=1.0), **overrides))
+  network = networks.NetworkConfig(obs_keys=('state',), obs_dim=2, action_dim=1,
+                                   hidden=(16, 16))
+  adder = adders.RolloutAdder(config.rollout_length)
+  return ppo.PPOLearner(network, adder, config), adder
+
+
+def _learning_rate(learner):
+  return learner.optimizer.param_groups[0]['lr']
+
+
+@pytest.mark.parametrize('approx_kl, factor', [(0.05, 1 / 1.5), (0.021, 1 / 1.5),
+                                               (0.0049, 1.5), (0.0, 1.5), (0.01, 1.0),
+                                               (0.02, 1.0), (0.005, 1.0)])
+def test_the_step_size_moves_by_1_5_outside_half_to_twice_the_target(approx_kl, factor):
+  learner, _ = _reach_learner(target_kl=0.01)
+  before = _learning_rate(learner)
+  learner._adapt_learning_rate(approx_kl)
+  assert _learning_rate(learner) == pytest.approx(before * factor, rel=1e-12)
+
+
+def test_the_step_size_stays_within_its_bounds():
+  learner, _ = _reach_learner(target_kl=0.01)
+  for _ in range(100):
+    learner._adapt_learning_rate(1.0)
+  assert _learning_rate(learner) == pytest.approx(1e-5)
+  for _ in range(100):
+    learner._adapt_learning_rate(0.0)
+  assert _learning_rate(learner) == pytest.approx(1e-2)
+
+
+def test_a_negative_target_is_refused():
+  with pytest.raises(ValueError, match='target_kl'):
+    _reach_learner(target_kl=-0.01)
+
+
+@pytest.mark.parametrize('target_kl', [0.003, 0.03])
+def test_training_holds_the_measured_kl_near_the_target_and_logs_the_rate(target_kl):
+  torch.manual_seed(0)
+  learner, adder = _reach_learner(target_kl=target_kl)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+  logged = []
+  agent = agent_lib.Agent(actor, learner, adder, on_update=logged.append)
+  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  environment_loop.EnvironmentLoop(env, agent).run(num_steps=8_000)
+  kls = [m['approx_kl'] for m in logged[5:]]
+  # A schedule (the default) would leave the KL wherever the loss takes it; the rule keeps each
+  # update's mean within a few times the target, for targets ten times apart.
+  assert target_kl / 4 < np.median(kls) < 4 * target_kl, kls
+  rates = [m['learning_rate'] for m in logged]
+  assert rates[-1] == _learning_rate(learner)
+  assert len(set(rates)) > 1
