@@ -32,7 +32,7 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
 import locogen_suite
-from agents import evaluate
+from agents import episode
 from agents import files
 from agents import policies
 from agents import primitives
@@ -59,7 +59,7 @@ def record_video(controller, path, seed=0, domain='locogen_ant'):
   policy = controller.policy_for(env)
   # 10 frames/s (every other control step) is plenty and halves the file.
   with video.Recorder(path, fps=10, camera='top', height=240, width=240, every=2) as recorder:
-    evaluate.run_episode(policy, env, recorder=recorder, before_step=jump)
+    episode.run_episode(policy, env, [episode.Frames(recorder)], before_step=jump)
   if hasattr(policy, 'close'):
     policy.close()
   env.close()

@@ -31,6 +31,7 @@ from absl import flags
 import numpy as np
 
 import locogen_suite
+from agents import episode
 from agents import files
 from agents import policies
 from agents import primitives
@@ -45,27 +46,20 @@ _KEYS = ('qpos', 'qvel', 'source', 'heading', 'time', 'speed')
 def record_episode(policy, env, per_episode, min_speed, random):
   """Runs one episode; returns its recorded states as {key: [n, ...]} (n may be 0) and whether it
   fell and whether it reached speed."""
-  timestep = env.reset()
-  physics, task = env.physics, env.task
-  states, speeds = [], []
-  while not timestep.last():
-    timestep = env.step(policy(timestep))
-    states.append((physics.data.qpos.copy(), physics.data.qvel.copy()))
-    speeds.append(task.command_velocity(physics)[0])
-  fell = bool(timestep.discount == 0)
+  velocity, ending = episode.CommandVelocity(), episode.Ending()
+  states = episode.run_episode(policy, env, [velocity, ending, episode.States()])
+  speeds, fell = velocity.speeds, ending.terminated
   dt = env.control_timestep()
   window = max(1, int(round(_SPEED_WINDOW / dt)))
   # The mean speed over the `window` steps up to each step (from step window - 1 on).
   mean = np.convolve(speeds, np.ones(window) / window, mode='valid')
   fast = np.flatnonzero(mean >= min_speed) + window - 1
-  end = len(states) - int(round(_BEFORE_FALL / dt)) if fell else len(states)
+  end = len(speeds) - int(round(_BEFORE_FALL / dt)) if fell else len(speeds)
   steps = np.arange(fast[0], end) if fast.size else np.arange(0)
   chosen = np.sort(random.choice(steps, min(per_episode, len(steps)), replace=False))
-  model = physics.model
-  qpos = np.array([states[i][0] for i in chosen]).reshape(len(chosen), model.nq)
+  qpos, qvel = states['qpos'][chosen], states['qvel'][chosen]  # Copies, not views.
   qpos[:, :2] = 0.0
-  qvel = np.array([states[i][1] for i in chosen]).reshape(len(chosen), model.nv)
-  recorded = {'qpos': qpos, 'qvel': qvel, 'heading': np.full(len(chosen), task.heading),
+  recorded = {'qpos': qpos, 'qvel': qvel, 'heading': np.full(len(chosen), env.task.heading),
               'time': (chosen + 1) * dt, 'speed': mean[chosen - window + 1]}
   return recorded, fell, bool(fast.size)
 

@@ -337,12 +337,12 @@ def test_worker_errors_reach_the_caller():
 
 def test_video_and_atomic_text(tmp_path):
   pytest.importorskip('imageio')
-  from agents import evaluate  # pylint: disable=g-import-not-at-top
+  from agents import episode  # pylint: disable=g-import-not-at-top
   from agents import files  # pylint: disable=g-import-not-at-top
   if os.environ.get('MUJOCO_GL') == 'disable':
     pytest.skip('rendering is off (no libEGL)')
   path = str(tmp_path / 'episode.gif')
-  evaluate.evaluate(lambda ts: np.zeros(8), 'goto', {'time_limit': 0.5}, episodes=1, video=path)
+  episode.evaluate(lambda ts: np.zeros(8), 'goto', {'time_limit': 0.5}, episodes=1, video=path)
   assert os.path.getsize(path) > 1000
   files.write_text(str(tmp_path / 'a.json'), '{}')
   assert open(tmp_path / 'a.json').read() == '{}'

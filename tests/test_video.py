@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import locogen_suite
-from agents import evaluate
+from agents import episode
 from agents import video
 # Skips where there is no EGL, and fails instead with LOCOGEN_REQUIRE_EGL=1 (as CI sets).
 from tests.test_locogen_ant import egl  # pylint: disable=unused-import
@@ -131,8 +131,8 @@ def test_frames_larger_than_the_models_buffer_are_recorded(egl, tmp_path):
 def test_evaluate_records_the_tracking_camera_at_640x480_by_default(egl, tmp_path):
   del egl
   path = str(tmp_path / 'walk.mp4')
-  evaluate.evaluate(lambda time_step: np.zeros(8), 'walk_pos_x', {'time_limit': 0.25},
-                    episodes=2, video=path)
+  episode.evaluate(lambda time_step: np.zeros(8), 'walk_pos_x', {'time_limit': 0.25},
+                   episodes=2, video=path)
   frames = _frames(path)
   assert len(frames) == 2 * 6  # Each episode: its first observation and 5 steps.
   assert frames[0].shape == (480, 640, 3)

@@ -8,7 +8,7 @@ import time
 import dm_env
 import numpy as np
 
-from agents import evaluate
+from agents import episode
 from agents import files
 from agents import primitives
 from agents.comparison import controllers
@@ -51,7 +51,8 @@ def run_row(controller, row, episodes, seed, domain='locogen_ant'):
       envs[key] = _goto(domain, dict(kwargs, random=seed + len(envs)))
     policy = controller.policy_for(envs[key], loaded)
     try:
-      result = evaluate.run_episode(policy, envs[key], before_step=before_step)
+      result = episode.run_episode(policy, envs[key], episode.evaluation_observers(envs[key]),
+                                   before_step=before_step)
     finally:
       if policy is not loaded and hasattr(policy, 'close'):
         policy.close()  # A planner's rollout threads.
@@ -59,8 +60,8 @@ def run_row(controller, row, episodes, seed, domain='locogen_ant'):
     if protocol.jumps:  # Time to reach and efficiency of the last leg, after the last jump.
       last = int(round(protocol.jumps[-1] / timestep))
       if len(result['distances']) > last + 1:
-        leg = evaluate.goal_metrics(result['path'][last:], result['distances'][last:], radius,
-                                    timestep)
+        leg = episode.goal_metrics(result['path'][last:], result['distances'][last:], radius,
+                                   timestep)
       else:  # It fell before the last jump.
         leg = {'time_to_reach': None, 'path_efficiency': 0.0}
       result.update(time_to_reach=leg['time_to_reach'], path_efficiency=leg['path_efficiency'])
@@ -71,7 +72,7 @@ def run_row(controller, row, episodes, seed, domain='locogen_ant'):
     records.append(result)
   for env in envs.values():
     env.close()
-  metrics = evaluate.summarize(records)
+  metrics = episode.summarize(records)
   if protocol.turns:
     metrics.update(_turn_metrics(records))
   elif protocol.stop:

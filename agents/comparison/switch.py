@@ -24,6 +24,7 @@ from absl import app
 from absl import flags
 import numpy as np
 
+from agents import episode
 from agents import files
 from agents import policies
 from agents import primitives
@@ -33,24 +34,33 @@ import locogen_suite
 FLAGS = flags.FLAGS
 
 
+class _Handover:
+  """A policy: `first` for the first `switch_steps` steps of every episode, then `second`."""
+
+  def __init__(self, first, second, switch_steps):
+    self._first, self._second, self._switch_steps = first, second, switch_steps
+    self._steps = 0
+
+  def __call__(self, timestep):
+    if timestep.first():
+      self._steps = 0
+    policy = self._first if self._steps < self._switch_steps else self._second
+    self._steps += 1
+    return policy(timestep)
+
+
 def run_episode(first, second, env, switch_steps, measure_steps):
   """One episode: `first` drives for `switch_steps` steps, then `second`. Returns its record."""
-  timestep = env.reset()
-  physics, heading = env.physics, env.task.heading
-  cos, sin = np.cos(heading), np.sin(heading)
-  speeds, steps = [], 0
-  while not timestep.last():
-    policy = first if steps < switch_steps else second
-    timestep = env.step(policy(timestep))
-    speeds.append(physics.velocity_along(cos, sin)[0])
-    steps += 1
-  fell = bool(timestep.discount == 0 and not physics.diverged())
-  # The episode ran to its end unless it fell or diverged.
-  whole = timestep.discount != 0
+  heading = env.task.heading
+  speed = episode.CommandVelocity(direction=(np.cos(heading), np.sin(heading)))
+  ending = episode.Ending()
+  metrics = episode.run_episode(_Handover(first, second, switch_steps), env, [speed, ending])
+  fell, steps = metrics['fell'], metrics['steps']
+  whole = not ending.terminated  # It ran to its end unless it fell or diverged.
   return {'fell': fell, 'fell_after_switch': fell and steps > switch_steps,
-          'diverged': bool(physics.diverged()),
+          'diverged': metrics['diverged'],
           'fall_time': round(steps * env.control_timestep(), 3) if fell else None,
-          'speed_last': float(np.mean(speeds[-measure_steps:])) if whole else None}
+          'speed_last': float(np.mean(speed.speeds[-measure_steps:])) if whole else None}
 
 
 def run_pair(first, second, env, random, episodes, seed, switch_steps, measure_steps):

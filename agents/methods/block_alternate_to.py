@@ -32,6 +32,7 @@ import torch
 
 from agents import checkpointing
 from agents import environments
+from agents import episode
 from agents import loggers
 from agents import networks
 from agents import observations
@@ -95,16 +96,11 @@ class BlockAlternateTOConfig:
 
 
 def _drive(policy, env):
-  """One episode of `policy` in `env`: (mean speed along the task's command, whether it fell,
-  the torso's start and end positions). Its own loop, so that methods need nothing above them."""
-  timestep = env.reset()
-  start = env.physics.torso_position()[:2]
-  speeds = []
-  while not timestep.last():
-    timestep = env.step(policy(timestep))
-    speeds.append(env.task.command_velocity(env.physics)[0])
-  end = env.physics.torso_position()[:2]
-  return float(np.mean(speeds)), bool(timestep.discount == 0), start, end
+  """One episode of `policy` in `env`: (mean speed along the task's command, whether it ended
+  by a fall or a divergence, the torso's start and end positions)."""
+  ending = episode.Ending()
+  metrics = episode.run_episode(policy, env, [episode.CommandVelocity(), ending, episode.Path()])
+  return metrics['speed'], ending.terminated, metrics['path'][0], metrics['path'][-1]
 
 
 def heading_metrics(policy, domain, seconds, seed):

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from agents import environments
+from agents import episode
 from agents import loggers
 from agents import networks
 from agents import observations
@@ -80,12 +81,11 @@ class DistillConfig:
 def _run_student(policy, domain, task, episodes, seed):
   """Success and fall rates of `policy` alone over `episodes` seeded episodes."""
   env = locogen_suite.load(domain, task, task_kwargs={'random': seed})
+  ending = episode.Ending()
   successes = falls = 0
   for _ in range(episodes):
-    timestep = env.reset()
-    while not timestep.last():
-      timestep = env.step(policy(timestep))
-    falls += timestep.discount == 0
+    episode.run_episode(policy, env, [ending])
+    falls += ending.terminated  # A divergence counts as a fall here.
     successes += bool(getattr(env.task, 'success', lambda physics: False)(env.physics))
   env.close()
   return successes / max(episodes, 1), falls / max(episodes, 1)
