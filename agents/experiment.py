@@ -1,11 +1,19 @@
-"""One training run: a TrainConfig, the method the registry names, and its run directory."""
+"""One training run: a TrainConfig, the method the registry names, its run directory, and the
+deterministic evaluation it ends with (eval.json), the same from run.py and from Python."""
 
 import dataclasses
+import json
 import os
 
+from agents import episode
+from agents import files
+from agents import policies
 from agents import ray_env
 from agents import registry
 from agents import run_directory
+
+
+EVAL = 'eval.json'  # In the workdir: the final evaluation's metrics.
 
 
 @dataclasses.dataclass
@@ -25,7 +33,7 @@ class TrainConfig:
   hidden: tuple = None
   activation: str = None
   checkpoint_interval: float = 60.0  # Seconds; a kill -9 loses at most this much training.
-  eval_episodes: int = 20
+  eval_episodes: int = 20  # Deterministic evaluation episodes at the end (0: none).
   task_kwargs: dict = dataclasses.field(default_factory=dict)
   primitives: str = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'pretrained')
   act_every: int = 3  # Control steps each selector choice is held for.
@@ -68,8 +76,23 @@ def check_actors(config):
     raise ValueError(str(e)) from None
 
 
+def evaluate(config, policy_path):
+  """The evaluation a run ends with; writes its metrics to WORKDIR/eval.json and returns them.
+
+  `eval_episodes` deterministic episodes of the plain task (no `task_kwargs`: no start states,
+  no fall cost), seeded with seed + 1000, apart from the training's episodes.
+  """
+  metrics, _ = episode.evaluate(policies.load_policy(policy_path), config.task,
+                                episodes=config.eval_episodes, seed=config.seed + 1000,
+                                domain=config.domain)
+  files.write_text(os.path.join(config.workdir, EVAL), json.dumps(metrics, indent=2))
+  return metrics
+
+
 def train(config, progress=True):
-  """Trains; returns the path of the saved policy. Resumes from the workdir's checkpoint."""
+  """Trains, then evaluates (`evaluate`, unless `eval_episodes` is 0); returns the path of the
+  saved policy. Resumes from the workdir's checkpoint. With `progress`, it prints the policy's
+  path and the evaluation's table."""
   check_actors(config)
   method = registry.method(config.agent)
   if method.TASKS is not None and config.task not in method.TASKS:
@@ -79,6 +102,8 @@ def train(config, progress=True):
     fine_tuning = [name for name, module in registry.methods().items()
                    if getattr(module, 'FINE_TUNES', False)]
     raise ValueError(f'--init_policy is for the agents {fine_tuning}, not {config.agent}.')
+  if config.eval_episodes < 0:
+    raise ValueError(f'--eval_episodes must be 0 or more, got {config.eval_episodes}.')
   if config.init_log_std is not None and not config.init_policy:
     raise ValueError('--init_log_std needs --init_policy: it resets the loaded policy\'s '
                      'exploration.')
@@ -86,4 +111,12 @@ def train(config, progress=True):
   workdir = config.workdir or run_directory.default_path(config.task, config.agent, config.seed)
   config = dataclasses.replace(config, workdir=workdir)
   with run_directory.RunDirectory(workdir, config.resume, config.learner_overrides) as run:
-    return method.train(config, run, progress)
+    policy_path = method.train(config, run, progress)
+  if progress:
+    print(f'policy: {policy_path}')
+  if config.eval_episodes:
+    metrics = evaluate(config, policy_path)
+    if progress:
+      print(episode.metrics_table(
+          metrics, f'evaluation (deterministic, {config.eval_episodes} episodes):'))
+  return policy_path

@@ -16,7 +16,6 @@ Ctrl-C, SIGTERM and SIGHUP (what `timeout`, `kill`, schedulers and container sto
 the checkpoint and end the run with one line and exit status 128 + the signal's number.
 """
 
-import json
 import os
 import signal
 import sys
@@ -31,10 +30,8 @@ from absl import flags
 import locogen_suite
 from agents import checkpointing
 from agents import environment_loop
-from agents import evaluate
 from agents import experiment
 from agents import files
-from agents import policies
 from agents import registry
 from agents import run_directory
 from agents import vector_env
@@ -186,18 +183,11 @@ def main(argv):
       learner_overrides=dict(item.split('=') for item in FLAGS.learner), actors=FLAGS.actors,
       num_actors=FLAGS.num_actors, ray_address=FLAGS.ray_address or '',
       init_policy=FLAGS.init_policy or '', init_log_std=FLAGS.init_log_std,
-      task_kwargs=_task_kwargs())
+      eval_episodes=FLAGS.eval_episodes, task_kwargs=_task_kwargs())
   for signum in _STOP_SIGNALS:
     signal.signal(signum, _stop)
   try:
-    policy_path = experiment.train(config)
-    print(f'policy: {policy_path}')
-    if FLAGS.eval_episodes:
-      metrics, _ = evaluate.evaluate(policies.load_policy(policy_path), FLAGS.task,
-                                     episodes=FLAGS.eval_episodes, seed=FLAGS.seed + 1000)
-      files.write_text(os.path.join(workdir, 'eval.json'), json.dumps(metrics, indent=2))
-      print(evaluate.metrics_table(
-          metrics, f'evaluation (deterministic, {FLAGS.eval_episodes} episodes):'))
+    experiment.train(config)  # It prints the policy's path and the evaluation, and saves both.
   except (ValueError, checkpointing.CheckpointError) as e:
     sys.exit(f'error: {e}')
   except vector_env.WorkerError as e:

@@ -224,9 +224,24 @@ def test_compare_names_missing_policies_and_methods_in_one_line(tmp_path):
   assert 'Traceback' not in result.stderr
 
 
-def test_steer_agent_writes_a_controller_that_evaluate_runs(tmp_path):
+def test_steer_agent_writes_a_controller_that_evaluate_runs(tmp_path, capsys):
   workdir = tmp_path / 'steer'
   result = _python(_RUN, '--task=goto', '--agent=steer', f'--workdir={workdir}',
                    '--eval_episodes=1')
   assert result.returncode == 0, result.stderr
   assert json.loads((workdir / 'eval.json').read_text())['episodes'] == 1
+  assert result.stdout.count('evaluation (deterministic, 1 episodes):') == 1  # Not twice.
+  # A Python call writes the same files, eval.json included, and prints the same lines.
+  from agents import experiment  # pylint: disable=g-import-not-at-top
+  called = tmp_path / 'python'
+  experiment.train(experiment.TrainConfig(task='goto', agent='steer', workdir=str(called),
+                                          eval_episodes=1))
+  assert sorted(os.listdir(called)) == sorted(os.listdir(workdir))
+  assert (called / 'eval.json').read_text() == (workdir / 'eval.json').read_text()
+  assert (capsys.readouterr().out.replace(str(called), 'WORKDIR') ==
+          result.stdout.replace(str(workdir), 'WORKDIR'))
+  experiment.train(experiment.TrainConfig(task='goto', agent='steer', workdir=str(tmp_path / 'n'),
+                                          eval_episodes=0), progress=False)
+  assert not (tmp_path / 'n' / 'eval.json').exists()
+  with pytest.raises(ValueError, match='--eval_episodes must be 0 or more'):
+    experiment.train(experiment.TrainConfig(task='goto', agent='steer', eval_episodes=-1))

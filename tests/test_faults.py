@@ -203,7 +203,7 @@ def test_progress_bar_eta_comes_from_the_current_rate(monkeypatch):
 def _block_alternate(workdir, resume=False):
   return experiment.TrainConfig(
       task='goto', agent='block_alternate', num_envs=2, num_workers=0, workdir=workdir,
-      resume=resume, learner_overrides={
+      resume=resume, eval_episodes=0, learner_overrides={
           'num_cycles': 1, 'rl_steps': 128, 'samples_per_primitive': 16,
           'regression_epochs': 2, 'regression_batch_size': 32, 'general_hidden': '16x16'})
 
@@ -264,7 +264,7 @@ def test_a_resumed_run_continues_the_random_streams(tmp_path, monkeypatch):
                       sample(self, obs))
   workdir = str(tmp_path / 'run')
   config = experiment.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0, num_steps=300,
-                                  hidden=(16, 16), workdir=workdir)
+                                  hidden=(16, 16), workdir=workdir, eval_episodes=0)
   experiment.train(config, progress=False)
   first_start, first_torch = starts[0].observation['joint_angles'], torch_states[0]
   starts.clear(), torch_states.clear()

@@ -387,7 +387,8 @@ def test_world_command_is_the_goal_vector_in_the_world_frame():
 def test_short_training_run_writes_a_goto_controller(agent, kind, steps_per_update, tmp_path):
   workdir = tmp_path / agent
   config = experiment.TrainConfig(task='goto', agent=agent, num_envs=2, num_workers=0,
-                                  num_steps=2000, hidden=(16, 16), workdir=str(workdir))
+                                  num_steps=2000, hidden=(16, 16), workdir=str(workdir),
+                                  eval_episodes=0)
   path = experiment.train(config, progress=False)
   state = checkpointing.load(str(workdir / 'checkpoint.pt'))
   assert state['counter']['steps'] >= 2000

@@ -119,7 +119,8 @@ def _experiment():
 def _tiny_run(workdir, **actors):
   experiment = _experiment()
   config = experiment.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0, num_steps=256,
-                                  hidden=(16, 16), workdir=str(workdir), **actors)
+                                  hidden=(16, 16), workdir=str(workdir), eval_episodes=0,
+                                  **actors)
   return experiment.train(config, progress=False)
 
 
