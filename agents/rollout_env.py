@@ -249,7 +249,6 @@ class RolloutEnvironment(vector_env.BatchedEnvironment):
     # What BatchedEnvironment.__init__ sets, with one group that steps every environment in this
     # process, so that all of its methods (checks, errors, batching) are the ones that run.
     self.num_envs = num_envs
-    self.num_threads = num_threads
     self._groups = [_RolloutGroup(make_environment, num_envs, num_threads, info)]
     first = self._groups[0].envs[0]
     self._observation_spec, self._action_spec = first.observation_spec(), first.action_spec()

@@ -59,16 +59,6 @@ def batched_environment(config, make_environment=None, info=environments.command
   return vector_env.BatchedEnvironment(factory, config.num_envs, config.num_workers, info=info)
 
 
-def learner_threads(environment):
-  """torch's threads for an on-policy update between batches of `environment`'s steps.
-
-  A RolloutEnvironment's physics threads sit idle while the learner updates, so the update takes
-  them: PPO's default update runs 1.5x faster on 2 threads than on 1 (benchmarks/README.md).
-  Worker processes would contend with more than one.
-  """
-  return getattr(environment, 'num_threads', 1)
-
-
 def network_config(config, observation_spec, action_size, keys=None):
   """The NetworkConfig of a policy for the run's task: its observation keys, layers and noise."""
   if keys is None:
@@ -279,7 +269,6 @@ def train_on_policy(config, run, learner_config, make_learner, progress=True,
       save_policy = functools.partial(policies.save_policy, stop_at_goal=radius)
     return run_loop(config, run, environment, learner,
                     on_policy_agent(learner, adder, environment.action_spec()), description,
-                    lambda: save_policy(run.policy_path, learner.policy, metadata), progress,
-                    num_threads=learner_threads(environment))
+                    lambda: save_policy(run.policy_path, learner.policy, metadata), progress)
   finally:
     environment.close()
