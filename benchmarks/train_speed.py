@@ -37,8 +37,9 @@ FLAGS = flags.FLAGS
 
 def _train_ours(workdir):
   from agents import experiment  # pylint: disable=g-import-not-at-top
+  # No final evaluation: the timed part is training, as for Stable-Baselines3.
   config = experiment.TrainConfig(task=FLAGS.task, num_steps=FLAGS.num_steps, seed=FLAGS.seed,
-                                  workdir=workdir)
+                                  workdir=workdir, eval_episodes=0)
   start = time.time()
   experiment.train(config, progress=False)
   seconds = time.time() - start
