@@ -15,8 +15,11 @@ class GaussianActor(core.Actor):
   """
 
   def __init__(self, policy, variable_source=None, adder=None, action_spec=None,
-               deterministic=False):
+               deterministic=False, generator=None):
+    """`generator`: a torch.Generator the samples are drawn from (None: torch's global one),
+    for an actor whose learner draws from the global one in another thread."""
     self._policy = policy
+    self._generator = generator
     self._keys = policy.config.obs_keys
     self._variable_source = variable_source
     self._adder = adder
@@ -36,7 +39,8 @@ class GaussianActor(core.Actor):
       action = self._policy(obs).numpy()
       log_prob = np.zeros(action.shape[:-1], np.float32)
     else:
-      sample, log_prob = self._policy.sample(obs)
+      sample, log_prob = (self._policy.sample(obs) if self._generator is None else
+                          self._policy.sample(obs, generator=self._generator))
       action, log_prob = sample.numpy(), log_prob.numpy()
     self._sample = action
     self._extras = {'observation': flat, 'log_prob': log_prob}

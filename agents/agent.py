@@ -1,5 +1,7 @@
 """An actor and a learner in one process, after Acme's single-process `Agent`."""
 
+from concurrent import futures
+
 from agents import core
 
 
@@ -33,3 +35,50 @@ class Agent(core.Actor):
       self._actor.update()
       if self._on_update is not None:
         self._on_update(metrics)
+
+  def finish(self):
+    """Waits for learning still in flight: none here, every update ends within `update`."""
+
+
+class OverlappingAgent(Agent):
+  """An on-policy Agent whose learner updates on one rollout while the actor collects the next.
+
+  The learner runs in a background thread (torch's kernels release the GIL, and so does the
+  physics of a RolloutEnvironment), so a core that would sit idle during the update steps the
+  environments instead. The price is a policy lag of one update: rollout k+1 is collected with
+  the weights from before update k, and the update on it starts from the weights after update k.
+  The learner's importance ratio is taken against the log-probabilities the actor stored, so the
+  objective stays the one for the policy that acted. Where the threads run does not change the
+  numbers: the actor pulls weights at the same points whatever the timing.
+
+  Call `finish()` before saving the learner: it waits for the update in flight.
+  """
+
+  def __init__(self, actor, learner, adder, on_update=None):
+    super().__init__(actor, learner, adder, on_update)
+    self._executor = futures.ThreadPoolExecutor(1, thread_name_prefix='learner')
+    self._pending = None
+
+  def update(self, wait=False):
+    if not self._adder.is_full():
+      return
+    self._finish_pending()  # Update k ends (and is logged) before update k+1 may start.
+    rollout = self._adder.rollout()
+    self._adder.reset()
+    self._pending = self._executor.submit(self._learner.step, rollout)
+
+  def _finish_pending(self):
+    if self._pending is None:
+      return
+    pending, self._pending = self._pending, None
+    metrics = pending.result()  # Re-raises what the learner raised.
+    self._actor.update()
+    if self._on_update is not None:
+      self._on_update(metrics)
+
+  def finish(self):
+    """Waits for the update in flight, logs it, and stops the learner's thread."""
+    try:
+      self._finish_pending()
+    finally:
+      self._executor.shutdown(wait=True)

@@ -48,10 +48,35 @@ class TrainConfig:
   init_policy: str = ''
   # With init_policy: the exploration log-std the fine-tuning starts from; None keeps the file's.
   init_log_std: float = None
+  # On-policy methods: update on one rollout while collecting the next (agent.OverlappingAgent),
+  # at a policy lag of one update.
+  overlap: bool = False
+  # A named recipe of the method (its RECIPES): the fields it names, where this config leaves
+  # them at their defaults, and its learner overrides under those given here.
+  recipe: str = ''
+
+
+def with_recipe(config):
+  """`config` with its recipe applied (see TrainConfig.recipe); ValueError for an unknown one."""
+  if not config.recipe:
+    return config
+  recipes = getattr(registry.method(config.agent), 'RECIPES', {})
+  if config.recipe not in recipes:
+    raise ValueError(f'--agent={config.agent} has no recipe {config.recipe!r}; its recipes: '
+                     f'{sorted(recipes) or "none"}.')
+  recipe = dict(recipes[config.recipe])
+  learner = recipe.pop('learner', {})
+  defaults = TrainConfig()
+  changes = {name: value for name, value in recipe.items()
+             if getattr(config, name) == getattr(defaults, name)}
+  return dataclasses.replace(config, learner_overrides=dict(learner, **config.learner_overrides),
+                             **changes)
 
 
 def resolved(config):
-  """`config` with the method's preset filled in where the config leaves None."""
+  """`config` with its recipe, then the method's preset, filled in where the config leaves
+  them."""
+  config = with_recipe(config)
   preset = registry.method(config.agent).PRESET
   return dataclasses.replace(
       config, hidden=tuple(config.hidden or preset.get('hidden', ())),

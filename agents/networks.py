@@ -121,12 +121,14 @@ class GaussianPolicy(nn.Module):
     """Returns the deterministic action (the mean)."""
     return self.mean(self.features(obs))
 
-  def sample(self, obs):
+  def sample(self, obs, generator=None):
     """Returns a sampled action and its log-probability, without building a Distribution
-    object (which costs more than the network itself on the acting path)."""
+    object (which costs more than the network itself on the acting path). The noise comes from
+    `generator`, or from torch's global one."""
     mean = self.mean(self.features(obs))
     log_std = self.log_std.expand_as(mean)
-    noise = torch.randn_like(mean)
+    noise = (torch.randn_like(mean) if generator is None else
+             torch.randn(mean.shape, generator=generator, dtype=mean.dtype))
     log_prob = (-0.5 * noise.pow(2) - log_std - _HALF_LOG_TWO_PI).sum(-1)
     return mean + noise * log_std.exp(), log_prob
 

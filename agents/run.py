@@ -86,6 +86,11 @@ flags.DEFINE_string('init_policy', None, 'A policy file whose network the run st
                     'run\'s.')
 flags.DEFINE_float('init_log_std', None, 'With --init_policy: start from this exploration '
                    'log-std (e.g. -1, std 0.37) instead of the file\'s.')
+flags.DEFINE_string('recipe', _DEFAULTS.recipe, 'A named recipe of the agent: the flags it sets, '
+                    'where left at their defaults (ppo: walk_in_ten_minutes; agents/README.md).')
+flags.DEFINE_bool('overlap', _DEFAULTS.overlap, 'On-policy agents: the learner updates on '
+                  'one rollout while the actor collects the next, at a policy lag of one update '
+                  '(agent.OverlappingAgent).')
 flags.DEFINE_string('start_states', None, 'Walk tasks: a pool of start states (.npz, from '
                     'agents/start_states.py) that episodes start from with --start_probability.')
 flags.DEFINE_float('start_probability', 0.5, 'With --start_states: the share of episodes that '
@@ -183,7 +188,8 @@ def main(argv):
       learner_overrides=dict(item.split('=') for item in FLAGS.learner), actors=FLAGS.actors,
       num_actors=FLAGS.num_actors, ray_address=FLAGS.ray_address or '',
       init_policy=FLAGS.init_policy or '', init_log_std=FLAGS.init_log_std,
-      eval_episodes=FLAGS.eval_episodes, task_kwargs=_task_kwargs())
+      eval_episodes=FLAGS.eval_episodes, overlap=FLAGS.overlap, recipe=FLAGS.recipe,
+      task_kwargs=_task_kwargs())
   for signum in _STOP_SIGNALS:
     signal.signal(signum, _stop)
   try:

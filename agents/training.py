@@ -14,6 +14,7 @@ for bit.
 import copy
 import dataclasses
 import functools
+import inspect
 import json
 import time
 
@@ -183,13 +184,15 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
     if checkpointer.maybe_save():
       save_policy()
 
-  loop = environment_loop.EnvironmentLoop(environment, make_agent(on_update), counter=counter,
+  agent = make_agent(on_update)
+  loop = environment_loop.EnvironmentLoop(environment, agent, counter=counter,
                                           logger=episode_logger)
   try:
     remaining = config.num_steps - start_steps
     if remaining > 0:
       loop.run(num_steps=remaining)
   finally:
+    agent.finish()  # An update still in flight ends before the learner is saved.
     checkpointer.maybe_save(force=True)
     save_policy()
     episode_logger.close()
@@ -224,12 +227,29 @@ def initialize_policy(policy, path, log_std=None):
   return policies.sha256(path)
 
 
-def on_policy_agent(learner, adder, action_spec):
-  """`make_agent` for `run_loop`: a GaussianActor that steps `learner` when `adder` is full."""
+def on_policy_agent(learner, adder, action_spec, overlap=False, seed=0):
+  """`make_agent` for `run_loop`: a GaussianActor that steps `learner` when `adder` is full;
+  with `overlap`, while it collects the next rollout (agent.OverlappingAgent).
+
+  The overlapping actor samples from its own generator, seeded with `seed`: the learner's thread
+  draws its minibatches from torch's global one, and two threads sharing it would make the run
+  depend on their timing.
+  """
+  if overlap:
+    config = learner.network_config
+    if config.noise_obs or config.noise_hidden:
+      raise ValueError('--overlap cannot inject observation or hidden noise: the actor would draw '
+                       "it from torch's global generator, which the learner's thread shares.")
+    if 'generator' not in inspect.signature(learner.policy.sample).parameters:
+      raise ValueError(f'--overlap needs a policy that samples from a generator of its own; '
+                       f'{type(learner.policy).__name__} does not.')
+
   def make_agent(on_update):
+    generator = torch.Generator().manual_seed(seed) if overlap else None
     actor = actors.GaussianActor(copy.deepcopy(learner.policy), variable_source=learner,
-                                 adder=adder, action_spec=action_spec)
-    return agent_lib.Agent(actor, learner, adder, on_update=on_update)
+                                 adder=adder, action_spec=action_spec, generator=generator)
+    make = agent_lib.OverlappingAgent if overlap else agent_lib.Agent
+    return make(actor, learner, adder, on_update=on_update)
   return make_agent
 
 
@@ -268,7 +288,9 @@ def train_on_policy(config, run, learner_config, make_learner, progress=True,
       radius = stop_radius(config)
       save_policy = functools.partial(policies.save_policy, stop_at_goal=radius)
     return run_loop(config, run, environment, learner,
-                    on_policy_agent(learner, adder, environment.action_spec()), description,
+                    on_policy_agent(learner, adder, environment.action_spec(), config.overlap,
+                                    config.seed),
+                    description,
                     lambda: save_policy(run.policy_path, learner.policy, metadata), progress)
   finally:
     environment.close()

@@ -69,3 +69,29 @@ def test_training_holds_the_measured_kl_near_the_target_and_logs_the_rate(target
   rates = [m['learning_rate'] for m in logged]
   assert rates[-1] == _learning_rate(learner)
   assert len(set(rates)) > 1
+
+
+def _train_reach(num_steps=8_000, **overrides):
+  torch.manual_seed(0)
+  learner, adder = _reach_learner(**overrides)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+  logged = []
+  agent = agent_lib.Agent(actor, learner, adder, on_update=logged.append)
+  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  environment_loop.EnvironmentLoop(env, agent).run(num_steps=num_steps)
+  return learner, logged
+
+
+def test_the_exploration_std_stays_above_its_floor():
+  free, _ = _train_reach()
+  floored, logged = _train_reach(min_action_std=0.7)
+  # The std starts at 0.61 and the reach task moves it no higher; the floor lifts it to 0.7.
+  assert free.policy.log_std.exp().max() < 0.65
+  assert floored.policy.log_std.exp().min() >= 0.7 * (1 - 1e-6)
+  assert min(m['action_std'] for m in logged) >= 0.7 * (1 - 1e-6)
+
+
+def test_a_negative_std_floor_is_refused():
+  with pytest.raises(ValueError, match='min_action_std'):
+    _reach_learner(min_action_std=-0.1)

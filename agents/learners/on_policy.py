@@ -62,10 +62,13 @@ class OnPolicyLearner(core.Learner):
         group['lr'] = self._learning_rate * fraction
     return self.optimizer.param_groups[0]['lr']
 
-  def _prepare(self):
-    """Reads the rollout; returns flat valid samples with advantages and returns, and raw obs."""
-    data = self._dataset.rollout()
-    self._dataset.reset()
+  def _prepare(self, rollout=None):
+    """Flat valid samples of `rollout` (None: the dataset's, which is emptied), with advantages
+    and returns."""
+    if rollout is None:
+      rollout = self._dataset.rollout()
+      self._dataset.reset()
+    data = rollout
     as_tensor = lambda k: torch.from_numpy(np.asarray(data[k]))
     obs, valid = as_tensor('observation'), as_tensor('valid')
     bootstrap = torch.from_numpy(observations.flatten(

@@ -9,6 +9,7 @@ with A from GAE(lambda) normalised per minibatch, and R = A + V_old.
 """
 
 import dataclasses
+import math
 
 import torch
 
@@ -42,6 +43,10 @@ class PPOConfig:
   # it stayed under half of it, within [1e-5, 1e-2] (the rule of PPO's adaptive KL penalty,
   # applied to the step size as legged robots' PPO does). Replaces the annealing.
   target_kl: float = 0.0
+  # Above 0: the exploration std never falls below this; after each step, log_std is projected
+  # back onto log(min_action_std). Without it, the std of walk_pos_x collapsed from 0.5 to 0.1 in
+  # 3M steps, and the speed stalled with it (benchmarks/README.md, time_to_walk.py).
+  min_action_std: float = 0.0
   rollout_length: int = 64  # Steps per environment between updates (x 64 envs: 4096).
 
 
@@ -56,11 +61,15 @@ class PPOLearner(on_policy.OnPolicyLearner):
                      else None, make_policy)
     if config.target_kl < 0:
       raise ValueError(f'target_kl must be >= 0, got {config.target_kl!r}.')
+    if config.min_action_std < 0:
+      raise ValueError(f'min_action_std must be >= 0, got {config.min_action_std!r}.')
     self.config = config
 
-  def step(self):
+  def step(self, rollout=None):
+    """One update on `rollout`, taken from the dataset by the caller (agent.OverlappingAgent);
+    None reads the dataset's and empties it."""
     config = self.config
-    samples = self._prepare()
+    samples = self._prepare(rollout)
     n = samples['action'].shape[0]
     learning_rate = self._anneal_learning_rate()
     self.policy.train()
@@ -82,6 +91,9 @@ class PPOLearner(on_policy.OnPolicyLearner):
         entropy = distribution.entropy().sum(-1).mean()
         loss = policy_loss + config.value_cost * value_loss - config.entropy_cost * entropy
         policy_norm, _ = self._clip_and_step(loss, config.max_grad_norm)
+        if config.min_action_std:
+          with torch.no_grad():
+            self.policy.log_std.clamp_(min=math.log(config.min_action_std))
 
         with torch.no_grad():  # The "k3" estimator of KL(old || new), as in CleanRL.
           approx_kl = float(((ratio - 1) - log_ratio).mean())

@@ -34,8 +34,9 @@ class ReinforceLearner(on_policy.OnPolicyLearner):
                      make_policy=make_policy)
     self.config = config
 
-  def step(self):
-    samples = self._prepare()
+  def step(self, rollout=None):
+    """One update on `rollout` (agent.OverlappingAgent takes it); None: the dataset's."""
+    samples = self._prepare(rollout)
     self.policy.train()
     advantage = samples['advantage']
     advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)

@@ -8,6 +8,13 @@ NAME = 'ppo'
 HELP = 'PPO on the task (how the primitives are trained)'
 TASKS = None
 PRESET = dict(hidden=(128, 128), activation='tanh')
+# A walk_pos_x policy in ten minutes on 2 cores (benchmarks/time_to_walk.py, docs/results.md):
+# a 64x64 network learned twice as fast per step as 128x128, and 256 environments of 16 steps a
+# rollout amortise the acting; the std floor ended its falls.
+RECIPES = {
+    'walk_in_ten_minutes': dict(num_envs=256, num_steps=5_000_000, hidden=(64, 64),
+                                learner=dict(rollout_length=16, min_action_std=0.2)),
+}
 POLICY_KINDS = {}
 # --init_policy starts the run from a policy file's network (training.initialize_policy).
 FINE_TUNES = True
