@@ -15,6 +15,7 @@ command, so a joystick policy walks the walk tasks unchanged.
 
 import collections
 import collections.abc
+import functools
 import importlib.resources
 import math
 import os
@@ -156,6 +157,12 @@ def model_assets():
           if entry.name.endswith('.xml')}
 
 
+@functools.lru_cache(maxsize=4)
+def _compiled(xml, assets):
+  """The model of `xml` with `assets` ((name, bytes) pairs); keyed by their contents."""
+  return mujoco.wrapper.MjModel.from_xml_string(xml, dict(assets))
+
+
 def _environment(task, goal, time_limit, environment_kwargs):
   # NaN would never end an episode, and 0 or less would end it after one step.
   if np.ndim(time_limit) != 0 or np.asarray(time_limit).dtype.kind not in 'iuf':
@@ -163,7 +170,10 @@ def _environment(task, goal, time_limit, environment_kwargs):
                      f'{time_limit!r}.')
   if not time_limit > 0:
     raise ValueError(f'time_limit must be positive (inf: no limit), got {time_limit!r}.')
-  physics = Physics.from_xml_string(*get_model_and_assets(goal=goal))
+  xml, assets = get_model_and_assets(goal=goal)
+  # Each environment gets its own copy of a model compiled once per process: a batch of 256
+  # environments is made in a fraction of a second instead of 40 compilations' worth.
+  physics = Physics.from_model(_compiled(xml, tuple(sorted(assets.items()))).copy())
   return control.Environment(physics, task, time_limit=time_limit,
                              control_timestep=_CONTROL_TIMESTEP,
                              **(environment_kwargs or {}))
