@@ -44,8 +44,8 @@ class PPOConfig:
   # applied to the step size as legged robots' PPO does). Replaces the annealing.
   target_kl: float = 0.0
   # Above 0: the exploration std never falls below this; after each step, log_std is projected
-  # back onto log(min_action_std). Without it, the std of walk_pos_x collapsed from 0.5 to 0.1 in
-  # 3M steps, and the speed stalled with it (benchmarks/README.md, time_to_walk.py).
+  # back onto log(min_action_std). Without it, walk_pos_x's std fell from 0.5 to 0.1 in 3M
+  # steps; a floor of 0.2 removed the falls of its policy (docs/results.md, "Time to walk").
   min_action_std: float = 0.0
   rollout_length: int = 64  # Steps per environment between updates (x 64 envs: 4096).
 
@@ -55,14 +55,14 @@ class PPOLearner(on_policy.OnPolicyLearner):
 
   def __init__(self, network_config, dataset, config=PPOConfig(), seed=0, total_updates=None,
                make_policy=networks.GaussianPolicy):
-    super().__init__(network_config, dataset, config.learning_rate, config.discount,
-                     config.gae_lambda, seed, config.reward_scale,
-                     total_updates if config.anneal_learning_rate and not config.target_kl
-                     else None, make_policy)
     if config.target_kl < 0:
       raise ValueError(f'target_kl must be >= 0, got {config.target_kl!r}.')
     if config.min_action_std < 0:
       raise ValueError(f'min_action_std must be >= 0, got {config.min_action_std!r}.')
+    super().__init__(network_config, dataset, config.learning_rate, config.discount,
+                     config.gae_lambda, seed, config.reward_scale,
+                     total_updates if config.anneal_learning_rate and not config.target_kl
+                     else None, make_policy)
     self.config = config
 
   def step(self, rollout=None):
@@ -97,11 +97,10 @@ class PPOLearner(on_policy.OnPolicyLearner):
 
         with torch.no_grad():  # The "k3" estimator of KL(old || new), as in CleanRL.
           approx_kl = float(((ratio - 1) - log_ratio).mean())
+          sums['clip_fraction'] += float(((ratio - 1).abs() > config.clip_epsilon).float().mean())
         sums['approx_kl'] += approx_kl
         if config.target_kl:
           self._adapt_learning_rate(approx_kl)
-        with torch.no_grad():
-          sums['clip_fraction'] += float(((ratio - 1).abs() > config.clip_epsilon).float().mean())
         sums['policy_loss'] += policy_loss.item()
         sums['value_loss'] += value_loss.item()
         sums['entropy'] += entropy.item()
