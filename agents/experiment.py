@@ -75,11 +75,14 @@ def with_recipe(config):
 
 def resolved(config):
   """`config` with its recipe, then the method's preset, filled in where the config leaves
-  them."""
+  them (num_envs and num_steps where they are TrainConfig's defaults)."""
   config = with_recipe(config)
   preset = registry.method(config.agent).PRESET
+  defaults = TrainConfig()
+  sizes = {name: preset[name] for name in ('num_envs', 'num_steps')
+           if name in preset and getattr(config, name) == getattr(defaults, name)}
   return dataclasses.replace(
-      config, hidden=tuple(config.hidden or preset.get('hidden', ())),
+      config, **sizes, hidden=tuple(config.hidden or preset.get('hidden', ())),
       activation=config.activation or preset.get('activation'),
       learner_overrides=dict(preset.get('learner', {}), **config.learner_overrides))
 

@@ -30,6 +30,7 @@ from agents import files
 from agents import networks
 from agents import observations
 from agents import registry
+from locogen_suite import locogen_ant
 
 FORMAT = 'locogen-policy'
 VERSION = 1
@@ -106,6 +107,14 @@ def save_policy(path, policy, metadata=None, stop_at_goal=None):
   save_network_policy(path, GAUSSIAN, policy, metadata, stop_at_goal)
 
 
+def save_fixed_heading(path, policy, heading, metadata=None):
+  """Writes a GaussianPolicy that walks along a unit heading command as a primitive: it is run
+  through `FixedHeading`, always commanded along the world `heading` (radians)."""
+  metadata = dict(metadata or {}, command='fixed_heading', heading=float(heading))
+  save(path, GAUSSIAN, network_config=policy.config.to_dict(), state_dict=policy.state_dict(),
+       metadata=metadata)
+
+
 def sha256(path):
   with open(path, 'rb') as f:
     return hashlib.sha256(f.read()).hexdigest()
@@ -159,11 +168,12 @@ def _reference_file(path, folder, index, relative):
 
 
 def load_references(path, referenced):
-  """`{task: PolicyFunction}` for the `references` stored in the file at `path`.
+  """`{task: PolicyFunction or FixedHeading}` for the `references` stored in the file at `path`.
 
   Each must lie in the folder of `path` (its real path, links resolved) and match its SHA-256;
-  it is hashed and loaded from the same bytes, read once. Each must be a plain network policy
-  (a primitive), not a selector, a steer file or a policy behind `StopAtGoal`.
+  it is hashed and loaded from the same bytes, read once. Each must be a primitive: a plain
+  network policy or one behind `FixedHeading`, not a selector, a steer file or a policy behind
+  `StopAtGoal`.
   """
   if not isinstance(referenced, list) or not 1 <= len(referenced) <= MAX_PRIMITIVES:
     raise checkpointing.CheckpointError(
@@ -186,10 +196,10 @@ def load_references(path, referenced):
           f'{primitive!r} is not the primitive {path!r} was made with (its SHA-256 differs); '
           'retrain it with the current primitives.')
     policy = _from_state(primitive, checkpointing.decode(data, primitive))
-    if type(policy) is not PolicyFunction:  # pylint: disable=unidiomatic-typecheck
+    if type(policy) not in (PolicyFunction, FixedHeading):  # pylint: disable=unidiomatic-typecheck
       raise checkpointing.CheckpointError(
           f'{path!r}: primitives[{index}] ({primitive!r}) is a {type(policy).__name__}, not a '
-          'primitive (a plain network policy).')
+          'primitive (a plain network policy, or one of a fixed heading).')
     loaded[task] = policy
   return loaded
 
@@ -347,6 +357,41 @@ class GoalVelocity:
     return self.policy.actions(dict(observation, command=command * share))
 
 
+class FixedHeading:
+  """Runs a policy that walks along a unit heading command as a primitive of one world heading.
+
+  Its command is always `heading`'s unit vector in the torso's yaw frame, whatever the task's
+  command says, so it walks along that heading inside any task, as a primitive does.
+  """
+
+  def __init__(self, policy, heading):
+    self.policy = policy
+    self.heading = float(heading)
+    self.metadata = policy.metadata
+    self._direction = np.array([math.cos(self.heading), math.sin(self.heading)])
+
+  @property
+  def label(self):
+    return f'fixed heading ({math.degrees(self.heading):g} degrees)'
+
+  def observation(self, observation):
+    """`observation` with this primitive's command (batched or not)."""
+    orientation = np.asarray(observation['torso_orientation'])
+    direction = np.broadcast_to(self._direction, orientation.shape[:-1] + (2,))
+    return dict(observation, command=locogen_ant.to_yaw_frame(orientation, direction))
+
+  def actions(self, observation):
+    return self.policy.actions(self.observation(observation))
+
+  def __call__(self, time_step):
+    return self.actions(time_step.observation)
+
+
+def without_fixed_heading(policy):
+  """The policy a FixedHeading runs (the policy itself if it is none)."""
+  return policy.policy if isinstance(policy, FixedHeading) else policy
+
+
 PREVIOUS_ACTION = 'previous_action'
 
 
@@ -377,7 +422,7 @@ class PreviousAction:
 def wrappers(policy):
   """The labels of the wrappers around a loaded policy, outermost first (for reports)."""
   labels = []
-  while isinstance(policy, (StopAtGoal, GoalVelocity, PreviousAction)):
+  while isinstance(policy, (StopAtGoal, GoalVelocity, PreviousAction, FixedHeading)):
     labels.append(policy.label)
     policy = policy.policy
   return labels
@@ -387,10 +432,19 @@ def load_network_policy(path, state, module_class):
   """The policy of a file written by `save_network_policy`, through the wrapper it records."""
   metadata = field(path, state, 'metadata', is_dict, 'a dict', default={})
   policy = PolicyFunction(build(path, state, module_class), metadata)
-  command = field(path, metadata, 'command', lambda v: v in ('direction', 'goal_velocity'),
-                  "'direction', 'goal_velocity' or absent", default=None, where='metadata.')
+  command = field(path, metadata, 'command',
+                  lambda v: v in ('direction', 'goal_velocity', 'fixed_heading'),
+                  "'direction', 'goal_velocity', 'fixed_heading' or absent", default=None,
+                  where='metadata.')
   wrapped = policy
-  if command is not None:
+  if command == 'fixed_heading':
+    if 'command' not in policy.obs_keys:
+      raise checkpointing.CheckpointError(
+          f"{path!r}: metadata.command 'fixed_heading' needs a network that reads the command.")
+    heading = field(path, metadata, 'heading', is_number, 'a finite heading (radians)',
+                    where='metadata.')
+    wrapped = FixedHeading(policy, heading)
+  elif command is not None:
     radius = field(path, metadata, 'stop_radius', lambda v: is_number(v) and v >= 0,
                    'a finite radius >= 0 (m)', where='metadata.')
   if command == 'direction':

@@ -9,6 +9,7 @@ import numpy as np
 
 from agents import observations
 import locogen_suite
+from locogen_suite import locogen_ant
 
 # The primitive tasks, one per world heading the suite names.
 PRIMITIVE_TASKS = tuple(locogen_suite.HEADINGS)
@@ -26,10 +27,14 @@ class StackedPrimitives:
     mean, std: [K, D] observation normalisers; inputs are clipped to +-clip after scaling.
     layers: [(W [K, in, out], b [K, 1, out]), ...], the last one linear.
     activation: Hidden activation name.
+    headings: Optional K world headings (radians, or None), one per primitive: a primitive with
+      one is commanded along it (`policies.FixedHeading`), whatever the observed command.
   """
 
-  def __init__(self, names, obs_keys, mean, std, layers, activation, clip=10.0):
+  def __init__(self, names, obs_keys, mean, std, layers, activation, clip=10.0, headings=None):
     self.names = tuple(names)
+    self._headings = None if headings is None or all(h is None for h in headings) else tuple(
+        None if h is None else np.array([np.cos(h), np.sin(h)]) for h in headings)
     self.obs_keys = tuple(obs_keys)
     self._mean = np.asarray(mean, np.float32)[:, None]
     self._std = np.asarray(std, np.float32)[:, None]
@@ -48,10 +53,19 @@ class StackedPrimitives:
 
   def actions(self, observation):
     """All K primitives' actions, [K, B, A] within [-1, 1] ([K, A] for a single observation)."""
-    flat = observations.flatten(observation, self.obs_keys)
-    single = flat.ndim == 1
-    flat = flat[None] if single else flat
-    x = np.clip((flat[None] - self._mean) / self._std, -self._clip, self._clip)  # [K, B, D]
+    if self._headings is None:
+      flat = observations.flatten(observation, self.obs_keys)
+      single = flat.ndim == 1
+      flat = (flat[None] if single else flat)[None]
+    else:  # Each primitive sees its own command: flattened once per primitive.
+      orientation = np.asarray(observation['torso_orientation'])
+      single = orientation.ndim == 1
+      flat = np.stack([observations.flatten(observation if direction is None else dict(
+          observation, command=locogen_ant.to_yaw_frame(
+              orientation, np.broadcast_to(direction, orientation.shape[:-1] + (2,)))),
+          self.obs_keys) for direction in self._headings])
+      flat = flat[:, None] if single else flat
+    x = np.clip((flat - self._mean) / self._std, -self._clip, self._clip)  # [K, B, D]
     for w, b in self._layers[:-1]:
       x = self._activation(x @ w + b)
     w, b = self._layers[-1]
@@ -60,9 +74,13 @@ class StackedPrimitives:
 
   @classmethod
   def from_policies(cls, policy_functions):
-    """Stacks `{task: PolicyFunction}` of one Gaussian architecture (see `agents.load_policy`)."""
+    """Stacks `{task: PolicyFunction or FixedHeading}` of one Gaussian architecture (see
+    `agents.load_policy`)."""
     names = list(policy_functions)
+    # A primitive of a fixed heading (policies.FixedHeading) is its network and that heading.
+    headings = [getattr(policy_functions[n], 'heading', None) for n in names]
     modules = [policy_functions[n].policy for n in names]
+    modules = [m.policy if h is not None else m for m, h in zip(modules, headings)]
     configs = {(m.config.obs_keys, m.config.hidden, m.config.activation) for m in modules}
     if len(configs) != 1 or any(not hasattr(m.mean, 'hidden') for m in modules):
       raise ValueError(f'Primitives must be Gaussian policies of one architecture, got {configs}.')
@@ -76,4 +94,4 @@ class StackedPrimitives:
               for i in range(len(linears[0]))]
     first = modules[0]
     return cls(names, first.config.obs_keys, mean, std, layers, first.config.activation,
-               first.normalizer.clip)
+               first.normalizer.clip, headings)

@@ -4,7 +4,8 @@ A method is one module in `agents/methods/` (or anywhere on the path) with:
   NAME          its --agent name;
   HELP          one line for run.py's --help;
   TASKS         the tasks it trains on (None: any);
-  PRESET        TrainConfig fields it changes by default, e.g. {'hidden': (64, 64)};
+  PRESET        TrainConfig fields it changes by default, e.g. {'hidden': (64, 64)} (hidden,
+                activation, learner overrides, num_envs and num_steps);
   POLICY_KINDS  {kind: load(path, state)}: the policy-file kinds it writes and their loaders
                 (a plain 'gaussian' file needs none: `policies` reads it);
   CONTROLLERS   {label: file name}: its committed controllers, which compare.py runs when the
@@ -34,6 +35,7 @@ _MODULES = (
     'agents.methods.block_alternate_to',
     'agents.methods.sac',
     'agents.methods.distill',
+    'agents.methods.takeover',
 )
 EXTRA_METHODS_VARIABLE = 'LOCOGEN_METHODS'
 _REQUIRED = ('NAME', 'HELP', 'TASKS', 'PRESET', 'POLICY_KINDS', 'CONTROLLERS', 'train')

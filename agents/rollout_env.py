@@ -33,7 +33,6 @@ import dm_env
 import mujoco
 import numpy as np
 from dm_control.rl import control
-from dm_control.suite import base
 
 from agents import environments
 from agents import vector_env
@@ -126,8 +125,9 @@ class _RolloutGroup:
     self._has_goal = first.task.world_command() is None  # Goto: the goal is the command.
     self._goal = np.zeros((num_envs, 2))
     self._command = np.zeros((num_envs, 2))
-    # Tasks whose after_step draws (the joystick's command changes) are called after each step.
-    self._after_step = type(first.task).after_step is not base.Task.after_step
+    # Tasks whose after_step changes the command (the joystick's, walk's turns) are called after
+    # each step.
+    self._after_step = first.task.changes_command
     self._tasks = [env.task for env in self.envs]
     self._physics = [env.physics for env in self.envs]
     self._steps = np.zeros(num_envs, np.int64)
@@ -185,7 +185,7 @@ class _RolloutGroup:
     if self._after_step:
       moved = moving.tolist()
       for index in moved:
-        self._tasks[index].after_step(self._physics[index])  # The joystick's reads no physics.
+        self._tasks[index].after_step(self._physics[index])  # Neither reads the physics.
       if moved:
         self._command[moving] = [self._tasks[index].world_command() for index in moved]
     command = None if self._has_goal else self._command

@@ -72,6 +72,9 @@ _FREEJOINT_QVEL = 6
 # Walk episodes given a pool of start states (see `Walk`) start from one with this probability,
 # so that half of them still start from rest, as the primitives were trained.
 _START_PROBABILITY = 0.5
+# A heading change turns a quarter either way or reverses, so the heading stays on one of the four
+# primitives' axes when it starts on one, and every change is a takeover of one by another.
+_TURNS = (np.pi / 2, np.pi, -np.pi / 2)
 _QUATERNION_TOLERANCE = 1e-6  # MuJoCo keeps the free joint's quaternion normalised to rounding.
 
 # The fixed-heading walk tasks and the world heading (radians) each walks along.
@@ -182,16 +185,17 @@ def _environment(task, goal, time_limit, environment_kwargs):
 @SUITE.add('benchmarking')
 def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, random=None,
          environment_kwargs=None, start_states=None, start_probability=_START_PROBABILITY,
-         fall_cost=0.0):
+         fall_cost=0.0, change_interval=float('inf')):
   """Returns the Walk task: walk along `heading` (radians), drawn per episode if None.
 
   With `start_states` (a pool of recorded states: see `Walk`), each episode starts from one of
   them with `start_probability`. `fall_cost` is the reward's penalty for the step that falls.
-  The four fixed-heading tasks take the same arguments.
+  With a finite `change_interval` (drawn headings only) the heading turns mid-episode. The four
+  fixed-heading tasks take the same arguments.
   """
   task = Walk(heading=heading, target_speed=target_speed, random=random,
               start_states=start_states, start_probability=start_probability,
-              fall_cost=fall_cost)
+              fall_cost=fall_cost, change_interval=change_interval)
   return _environment(task, False, time_limit, environment_kwargs)
 
 
@@ -459,6 +463,7 @@ class _AntTask(base.Task):
   COMMAND = None
   fixed_heading = None  # The world heading of a task that walks along one, else None.
   goal_radius = None  # The success radius of a task with a goal, else None.
+  changes_command = False  # Whether after_step may change the command mid-episode.
 
   def initialize_episode(self, physics):
     """Starts upright above the origin at a random yaw, with every joint at a random angle."""
@@ -626,10 +631,16 @@ class Walk(_AntTask):
   primitive i in exactly that world pose when it takes over from i; turned to another yaw, the
   state would walk along a heading that no primitive walks along. `start_index` says which state
   an episode started from (None: from rest).
+
+  With a finite `change_interval` (on drawn headings) the heading turns every `change_interval`
+  seconds on average (exponentially distributed, as Joystick's commands change) by a quarter
+  turn either way or a half turn, each a third of the time: a policy then meets, mid-stride,
+  every state in which one primitive takes over from another (agents/methods/takeover.py).
   """
 
   def __init__(self, heading=None, target_speed=_WALK_SPEED, random=None, *, start_states=None,
-               start_probability=_START_PROBABILITY, fall_cost=0.0):
+               start_probability=_START_PROBABILITY, fall_cost=0.0,
+               change_interval=float('inf')):
     """Initializes a Walk task.
 
     Args:
@@ -640,7 +651,21 @@ class Walk(_AntTask):
         `load_start_states` reads. None: every episode starts from rest.
       start_probability: Chance in [0, 1] that an episode starts from the pool.
       fall_cost: Non-negative penalty: the reward of the step on which the Ant falls.
+      change_interval: Mean seconds between heading changes; inf (the default) keeps the
+        episode's heading. Only for drawn headings (`heading` None).
+
+    Raises:
+      ValueError: For an argument out of its range.
     """
+    if (np.ndim(change_interval) != 0 or np.asarray(change_interval).dtype.kind not in 'iuf' or
+        not change_interval > 0):
+      raise ValueError(f'change_interval must be a positive number of seconds (inf: no '
+                       f'changes), got {change_interval!r}.')
+    if heading is not None and math.isfinite(change_interval):
+      raise ValueError('change_interval is for the walk task, whose heading is drawn: a task '
+                       f'with the fixed heading {heading!r} keeps it.')
+    # Per control step: the chance that the heading turns (0 draws nothing at all).
+    self._change_chance = _CONTROL_TIMESTEP / float(change_interval)
     _check_finite('fall_cost', fall_cost)
     if np.ndim(fall_cost) != 0 or fall_cost < 0:
       raise ValueError(f'fall_cost must be >= 0, got {fall_cost!r}.')
@@ -673,6 +698,10 @@ class Walk(_AntTask):
   def fixed_heading(self):
     return self._fixed_heading
 
+  @property
+  def changes_command(self):
+    return self._change_chance > 0
+
   def _set_heading(self, heading):
     self.heading = float(heading)
     self._cos, self._sin = math.cos(self.heading), math.sin(self.heading)
@@ -691,6 +720,13 @@ class Walk(_AntTask):
       base.Task.initialize_episode(self, physics)  # Not _AntTask's: that draws the rest pose.
     else:
       super().initialize_episode(physics)
+
+  def after_step(self, physics):
+    super().after_step(physics)
+    # Nothing is drawn without changes, so every seed keeps the episodes it always gave.
+    if self._change_chance and self.random.random_sample() < self._change_chance:
+      turn = _TURNS[self.random.randint(len(_TURNS))]
+      self._set_heading(math.remainder(self.heading + turn, 2 * math.pi))
 
   def command(self, physics):
     """The unit vector of the heading, in the torso's yaw frame."""
@@ -917,6 +953,7 @@ class Joystick(_AntTask):
   """
 
   COMMAND = 'velocity'
+  changes_command = True
 
   def __init__(self, top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
                stand_probability=_STAND_PROBABILITY,

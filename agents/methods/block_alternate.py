@@ -115,7 +115,10 @@ def train(config, run, progress=True):
   settings.validate()
   torch.set_num_threads(1)
   paths = policies.primitive_paths(config.primitives, primitives.PRIMITIVE_TASKS)
-  pretrained = {task: policies.load_policy(path) for task, path in paths.items()}
+  # A primitive of a fixed heading is its network, run here on its own task, whose command is
+  # that heading.
+  pretrained = {task: policies.without_fixed_heading(policies.load_policy(path))
+                for task, path in paths.items()}
   envs = {task: training.batched_environment(config, functools.partial(
       environments.make_environment, config.domain, task, {}, config.seed + i))
           for i, task in enumerate(paths)}
