@@ -31,7 +31,9 @@ setuptools.setup(
     packages=['locogen_suite', 'locogen_suite.models', 'agents', 'agents.adders',
               'agents.learners', 'agents.methods', 'agents.comparison'],
     package_data={'locogen_suite.models': ['*.xml', 'common/*.xml'],
-                  'agents': ['pretrained/*.pt', 'pretrained/*.json', 'pretrained/*.md']},
+                  'agents': ['pretrained/*.pt', 'pretrained/*.json', 'pretrained/*.md',
+                             'pretrained/before_takeover/*.pt',
+                             'pretrained/before_takeover/*.json']},
     install_requires=[
         'dm-control>=1.0.37',  # The release that follows MuJoCo 3.5.0 (each follows one).
         'mujoco>=3.5.0',  # The first whose Python bindings have mj_copyData (the planner's).

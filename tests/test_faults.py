@@ -381,19 +381,23 @@ def test_files_without_a_hash_load_with_one_warning(tmp_path, ant_spec):
                                 _actions(policies.PolicyFunction(policy, {}), observations))
 
 
-def test_pretrained_files_carry_hashes_and_their_references_match():
-  folder = os.path.join(_REPO, 'agents', 'pretrained')
+@pytest.mark.parametrize('folder', ['pretrained', os.path.join('pretrained', 'before_takeover')])
+def test_pretrained_files_carry_hashes_and_their_references_match(folder):
+  folder = os.path.join(_REPO, 'agents', folder)
   names = sorted(n for n in os.listdir(folder) if n.endswith('.pt'))
-  assert len(names) >= 10
+  assert len(names) >= 6
+  referencing = 0
   with warnings.catch_warnings():
     warnings.simplefilter('error')  # No "no content SHA-256" warning.
     for name in names:
       path = os.path.join(folder, name)
       assert checkpointing.HASH_KEY in torch.load(path, weights_only=True), name
       policies.load_policy(path)
-  state = checkpointing.load(os.path.join(folder, 'goto_selector.pt'))
-  for reference in state['primitives']:
-    assert reference['sha256'] == policies.sha256(os.path.join(folder, reference['path']))
+      state = checkpointing.load(path)
+      for reference in state.get('primitives', ()):
+        assert reference['sha256'] == policies.sha256(os.path.join(folder, reference['path']))
+      referencing += 'primitives' in state
+  assert referencing >= 1  # A steer or selector file, whose primitives lie beside it.
 
 
 @pytest.fixture(name='primitive_folder')

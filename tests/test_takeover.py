@@ -19,6 +19,9 @@ from locogen_suite import locogen_ant
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PRETRAINED = os.path.join(ROOT, 'agents', 'pretrained')
+# The primitives of plain networks, each PPO on its own task: what --init_policy fine-tunes on
+# that task (the committed ones are one network behind FixedHeading: agents/methods/takeover.py).
+PLAIN_PRIMITIVES = os.path.join(PRETRAINED, 'before_takeover')
 _RECORDED = ('walk_pos_x', 'walk_neg_y')
 
 
@@ -233,7 +236,7 @@ def test_init_policy_starts_from_the_files_network_and_refuses_another():
   import torch  # pylint: disable=g-import-not-at-top
   from agents import networks  # pylint: disable=g-import-not-at-top
   from agents import training  # pylint: disable=g-import-not-at-top
-  path = os.path.join(PRETRAINED, 'walk_neg_x.pt')
+  path = os.path.join(PLAIN_PRIMITIVES, 'walk_neg_x.pt')
   source = policies.load_policy(path).policy
   fresh = networks.GaussianPolicy(source.config)
   digest = training.initialize_policy(fresh, path)
@@ -249,7 +252,7 @@ def test_init_log_std_resets_only_the_exploration():
   import torch  # pylint: disable=g-import-not-at-top
   from agents import networks  # pylint: disable=g-import-not-at-top
   from agents import training  # pylint: disable=g-import-not-at-top
-  path = os.path.join(PRETRAINED, 'walk_pos_y.pt')
+  path = os.path.join(PLAIN_PRIMITIVES, 'walk_pos_y.pt')
   source = policies.load_policy(path).policy
   fresh = networks.GaussianPolicy(source.config)
   training.initialize_policy(fresh, path, log_std=-1.0)
@@ -292,7 +295,7 @@ def test_run_fine_tunes_a_primitive_from_the_pool(tmp_path, pool_file):
   workdir = tmp_path / 'run'
   result = subprocess.run(
       [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_neg_x',
-       f'--init_policy={os.path.join(PRETRAINED, "walk_neg_x.pt")}',
+       f'--init_policy={os.path.join(PLAIN_PRIMITIVES, "walk_neg_x.pt")}',
        f'--start_states={pool_file[0]}', '--fall_cost=10', '--init_log_std=-1',
        '--num_steps=512', '--num_envs=4', '--num_workers=0',
        f'--workdir={workdir}', '--eval_episodes=0'], capture_output=True, text=True, cwd=ROOT,
@@ -302,7 +305,8 @@ def test_run_fine_tunes_a_primitive_from_the_pool(tmp_path, pool_file):
   assert 'start_states' in state['run']['task_kwargs']
   assert json.loads(state['run']['task_kwargs'])['fall_cost'] == 10
   assert state['run']['init_log_std'] == -1
-  assert state['run']['init_policy'] == policies.sha256(os.path.join(PRETRAINED, 'walk_neg_x.pt'))
+  assert state['run']['init_policy'] == policies.sha256(
+      os.path.join(PLAIN_PRIMITIVES, 'walk_neg_x.pt'))
   for args, message in ((['--task=goto', '--start_states=x.npz'], 'for the walk tasks'),
                         (['--start_probability=0.3'], 'needs --start_states'),
                         (['--task=goto', '--fall_cost=5'], 'for the walk tasks'),

@@ -2,6 +2,7 @@
 
 import functools
 import math
+import os
 
 import mujoco
 import numpy as np
@@ -246,3 +247,20 @@ def test_the_preset_sizes_apply_where_the_config_leaves_the_defaults():
   given = experiment.resolved(experiment.TrainConfig(task='walk', agent='takeover', num_envs=32))
   assert given.num_envs == 32
   assert experiment.resolved(experiment.TrainConfig()).num_envs == 64  # ppo has no sizes.
+
+
+def test_block_alternate_fine_tunes_fixed_heading_primitives_and_sees_the_tilt(primitive_files,
+                                                                               tmp_path):
+  from agents.methods import block_alternate  # pylint: disable=g-import-not-at-top
+  config = experiment.TrainConfig(
+      task='goto', agent='block_alternate', num_envs=2, num_workers=0,
+      workdir=str(tmp_path / 'run'), eval_episodes=0,
+      primitives=os.path.dirname(primitive_files['walk_pos_x']),
+      learner_overrides={'num_cycles': 1, 'rl_steps': 64, 'samples_per_primitive': 16,
+                         'regression_epochs': 1, 'general_hidden': '16x16',
+                         'general_orientation': 'tilt'})
+  path = experiment.train(config, progress=False)
+  keys = torch.load(path, weights_only=True)['network_config']['obs_keys']
+  assert 'torso_gravity' in keys and 'torso_orientation' not in keys and 'command' in keys
+  with pytest.raises(ValueError, match='general_orientation must be one of'):
+    block_alternate.BlockAlternateConfig(general_orientation='yaw').validate()

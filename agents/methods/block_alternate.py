@@ -50,6 +50,7 @@ POLICY_KINDS = {}
 CONTROLLERS = {'block_alternate': 'goto_block_alternate.pt'}
 LOG = 'block_alternate'
 TARGETS = ('mean', 'sample')
+ORIENTATIONS = ('world', 'tilt')
 
 
 @dataclasses.dataclass
@@ -66,8 +67,15 @@ class BlockAlternateConfig:
   regression_learning_rate: float = 1e-3
   rl_learning_rate: float = 1e-4  # Fine-tuning: smaller steps than training from scratch.
   general_hidden: tuple = (128, 128)  # Same as the primitives; a policy file of ~90 KB.
+  # What pi sees of the torso's orientation: 'world' (the whole matrix, as the primitives of
+  # one network each did) or 'tilt' (`observations.torso_gravity`, no yaw): with the command in
+  # the yaw frame, pi then sees every heading alike, as the takeover primitives do.
+  general_orientation: str = 'world'
 
   def validate(self):
+    if self.general_orientation not in ORIENTATIONS:
+      raise ValueError(f'general_orientation must be one of {list(ORIENTATIONS)}, got '
+                       f'{self.general_orientation!r}.')
     if self.regression_target not in TARGETS:
       raise ValueError(f'regression_target must be one of {list(TARGETS)}, got '
                        f'{self.regression_target!r}.')
@@ -133,6 +141,8 @@ def _train(config, settings, run, pretrained, envs, progress):
   tasks = list(envs)
   spec = envs[tasks[0]].observation_spec()
   general_keys = tuple(spec)  # Proprioception and the command.
+  if settings.general_orientation == 'tilt':
+    general_keys = tuple('torso_gravity' if k == 'torso_orientation' else k for k in general_keys)
   general = networks.GaussianPolicy(networks.NetworkConfig(
       obs_keys=general_keys, obs_dim=networks.observation_size(spec, general_keys),
       action_dim=envs[tasks[0]].action_spec().shape[0], hidden=tuple(settings.general_hidden),

@@ -37,7 +37,7 @@ KEYS = ('joint_angles', 'joint_velocities', 'torso_height', 'torso_gravity', 'to
         'torso_angular_velocity', 'command')
 POLICY_KINDS = {}
 FINE_TUNES = True
-CONTROLLERS = {}
+CONTROLLERS = {'takeover_walk': 'walk_takeover.pt'}
 
 
 def primitive_file(run, task):
