@@ -130,6 +130,10 @@ def train(config, progress=True):
     fine_tuning = [name for name, module in registry.methods().items()
                    if getattr(module, 'FINE_TUNES', False)]
     raise ValueError(f'--init_policy is for the agents {fine_tuning}, not {config.agent}.')
+  if config.overlap and not getattr(method, 'OVERLAPS', False):
+    overlapping = [name for name, module in registry.methods().items()
+                   if getattr(module, 'OVERLAPS', False)]
+    raise ValueError(f'--overlap is for the on-policy agents {overlapping}, not {config.agent}.')
   if config.eval_episodes < 0:
     raise ValueError(f'--eval_episodes must be 0 or more, got {config.eval_episodes}.')
   if config.init_log_std is not None and not config.init_policy:

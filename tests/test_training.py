@@ -46,3 +46,10 @@ def test_overlap_refuses_injected_noise(tmp_path, noise):
   with pytest.raises(ValueError, match='--overlap cannot inject'):
     experiment.train(_config(tmp_path / 'run', **noise), progress=False)
   assert not os.path.exists(tmp_path / 'run' / 'policy.pt')
+
+
+@pytest.mark.parametrize('agent,task', [('sac', 'walk_pos_x'), ('selector', 'goto')])
+def test_overlap_is_refused_by_agents_that_cannot_overlap(tmp_path, agent, task):
+  with pytest.raises(ValueError, match='--overlap is for the on-policy agents .*ppo'):
+    experiment.train(_config(tmp_path / 'run', agent=agent, task=task), progress=False)
+  assert not os.path.exists(tmp_path / 'run')

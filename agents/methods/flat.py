@@ -10,6 +10,8 @@ NAME = 'flat'
 HELP = 'PPO from scratch on goto or walk (the baseline)'
 TASKS = ('goto', 'walk')
 PRESET = ppo.PRESET
+# --overlap: the learner updates on one rollout while the actor collects the next.
+OVERLAPS = True
 POLICY_KINDS = {}
 # The walk run continued to 9M control steps (more than the selector's budget) is kept too.
 # --init_policy starts the run from a policy file's network (training.initialize_policy).

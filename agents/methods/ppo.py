@@ -15,6 +15,8 @@ RECIPES = {
     'walk_in_ten_minutes': dict(num_envs=256, num_steps=5_000_000, hidden=(64, 64),
                                 learner=dict(rollout_length=16, min_action_std=0.2)),
 }
+# --overlap: the learner updates on one rollout while the actor collects the next.
+OVERLAPS = True
 POLICY_KINDS = {}
 # --init_policy starts the run from a policy file's network (training.initialize_policy).
 FINE_TUNES = True

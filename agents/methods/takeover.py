@@ -35,6 +35,8 @@ PRESET = dict(hidden=(64, 64), activation='tanh', num_envs=256, num_steps=16_000
 CHANGE_INTERVAL = 3.0  # Mean seconds between turns: the switch protocol hands over at 3 s.
 KEYS = ('joint_angles', 'joint_velocities', 'torso_height', 'torso_gravity', 'torso_velocity',
         'torso_angular_velocity', 'command')
+# --overlap: the learner updates on one rollout while the actor collects the next.
+OVERLAPS = True
 POLICY_KINDS = {}
 FINE_TUNES = True
 CONTROLLERS = {'takeover_walk': 'walk_takeover.pt'}
