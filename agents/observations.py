@@ -52,3 +52,13 @@ def with_world_command(observation):
   """
   world = locogen_ant.from_yaw_frame(observation['torso_orientation'], observation['command'])
   return dict(observation, world_command=world)
+
+
+def with_heading_command(observation, direction):
+  """`observation` whose `command` is the world unit vector `direction` (cos, sin) in the torso's
+  yaw frame, as a walk task along that heading gives it (batched or not): what a primitive of a
+  fixed heading sees whatever its task commands."""
+  orientation = np.asarray(observation['torso_orientation'])
+  direction = np.broadcast_to(direction, orientation.shape[:-1] + (2,))
+  return dict(observation, command=locogen_ant.to_yaw_frame(orientation, direction))
+

@@ -30,7 +30,6 @@ from agents import files
 from agents import networks
 from agents import observations
 from agents import registry
-from locogen_suite import locogen_ant
 
 FORMAT = 'locogen-policy'
 VERSION = 1
@@ -376,9 +375,7 @@ class FixedHeading:
 
   def observation(self, observation):
     """`observation` with this primitive's command (batched or not)."""
-    orientation = np.asarray(observation['torso_orientation'])
-    direction = np.broadcast_to(self._direction, orientation.shape[:-1] + (2,))
-    return dict(observation, command=locogen_ant.to_yaw_frame(orientation, direction))
+    return observations.with_heading_command(observation, self._direction)
 
   def actions(self, observation):
     return self.policy.actions(self.observation(observation))

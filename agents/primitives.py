@@ -9,7 +9,6 @@ import numpy as np
 
 from agents import observations
 import locogen_suite
-from locogen_suite import locogen_ant
 
 # The primitive tasks, one per world heading the suite names.
 PRIMITIVE_TASKS = tuple(locogen_suite.HEADINGS)
@@ -58,12 +57,11 @@ class StackedPrimitives:
       single = flat.ndim == 1
       flat = (flat[None] if single else flat)[None]
     else:  # Each primitive sees its own command: flattened once per primitive.
-      orientation = np.asarray(observation['torso_orientation'])
-      single = orientation.ndim == 1
-      flat = np.stack([observations.flatten(observation if direction is None else dict(
-          observation, command=locogen_ant.to_yaw_frame(
-              orientation, np.broadcast_to(direction, orientation.shape[:-1] + (2,)))),
-          self.obs_keys) for direction in self._headings])
+      single = np.ndim(observation['torso_orientation']) == 1
+      flat = np.stack([observations.flatten(
+          observation if direction is None else
+          observations.with_heading_command(observation, direction), self.obs_keys)
+                       for direction in self._headings])
       flat = flat[:, None] if single else flat
     x = np.clip((flat - self._mean) / self._std, -self._clip, self._clip)  # [K, B, D]
     for w, b in self._layers[:-1]:
