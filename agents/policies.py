@@ -109,9 +109,7 @@ def save_policy(path, policy, metadata=None, stop_at_goal=None):
 def save_fixed_heading(path, policy, heading, metadata=None):
   """Writes a GaussianPolicy that walks along a unit heading command as a primitive: it is run
   through `FixedHeading`, always commanded along the world `heading` (radians)."""
-  metadata = dict(metadata or {}, command='fixed_heading', heading=float(heading))
-  save(path, GAUSSIAN, network_config=policy.config.to_dict(), state_dict=policy.state_dict(),
-       metadata=metadata)
+  save_policy(path, policy, dict(metadata or {}, command='fixed_heading', heading=float(heading)))
 
 
 def sha256(path):
