@@ -97,6 +97,9 @@ flags.DEFINE_float('start_probability', 0.5, 'With --start_states: the share of 
                    'start from the pool.', lower_bound=0.0, upper_bound=1.0)
 flags.DEFINE_float('fall_cost', 0.0, 'Walk tasks: the reward of the step that falls is '
                    '-fall_cost (training only; evaluation uses the plain task).')
+flags.DEFINE_float('drift_margin', None, 'Walk tasks: the sideways speed (m/s) at which the '
+                   'reward\'s straight term has fallen to 0.1; default the task\'s 1 (training '
+                   'only; evaluation uses the plain task).')
 flags.DEFINE_integer('eval_episodes', _DEFAULTS.eval_episodes,
                      'Deterministic evaluation episodes at the end (0 to skip).', lower_bound=0)
 
@@ -137,12 +140,14 @@ def _stop(signum, unused_frame):
 
 
 def _task_kwargs():
-  """The task arguments the flags ask for, on the walk tasks: a start-state pool, a fall cost."""
+  """The task arguments the flags ask for, on the walk tasks: a start-state pool, a fall cost,
+  a drift margin."""
   kwargs = {}
-  if FLAGS.fall_cost:
-    if not FLAGS.task.startswith('walk'):
-      sys.exit(f'error: --fall_cost is for the walk tasks, not {FLAGS.task}.')
-    kwargs['fall_cost'] = FLAGS.fall_cost
+  for name in ('fall_cost', 'drift_margin'):
+    if FLAGS[name].present:
+      if not FLAGS.task.startswith('walk'):
+        sys.exit(f'error: --{name} is for the walk tasks, not {FLAGS.task}.')
+      kwargs[name] = FLAGS[name].value
   if not FLAGS.start_states:
     if FLAGS['start_probability'].present:
       sys.exit('error: --start_probability needs --start_states.')

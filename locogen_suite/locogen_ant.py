@@ -185,17 +185,19 @@ def _environment(task, goal, time_limit, environment_kwargs):
 @SUITE.add('benchmarking')
 def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, random=None,
          environment_kwargs=None, start_states=None, start_probability=_START_PROBABILITY,
-         fall_cost=0.0, change_interval=float('inf')):
+         fall_cost=0.0, change_interval=float('inf'), drift_margin=_DRIFT_MARGIN):
   """Returns the Walk task: walk along `heading` (radians), drawn per episode if None.
 
   With `start_states` (a pool of recorded states: see `Walk`), each episode starts from one of
   them with `start_probability`. `fall_cost` is the reward's penalty for the step that falls.
-  With a finite `change_interval` (drawn headings only) the heading turns mid-episode. The four
+  With a finite `change_interval` (drawn headings only) the heading turns mid-episode.
+  `drift_margin` is the sideways speed at which the straight term has fallen to 0.1. The four
   fixed-heading tasks take the same arguments.
   """
   task = Walk(heading=heading, target_speed=target_speed, random=random,
               start_states=start_states, start_probability=start_probability,
-              fall_cost=fall_cost, change_interval=change_interval)
+              fall_cost=fall_cost, change_interval=change_interval,
+              drift_margin=drift_margin)
   return _environment(task, False, time_limit, environment_kwargs)
 
 
@@ -617,7 +619,8 @@ class Walk(_AntTask):
   reward = upright * (1 + 4 * move * straight) / 5, where
     upright:  1 while tilted less than 30 degrees, linearly down to 0 upside down;
     move:     speed along the heading, linear from 0 at 0 m/s to 1 at `target_speed` and above;
-    straight: 1 with no sideways velocity, gaussian down to 0.1 at 1 m/s of drift.
+    straight: 1 with no sideways velocity, gaussian down to 0.1 at `drift_margin` (1 m/s) of
+              drift.
   Standing upright without moving earns 0.2; walking straight at the target speed earns 1.
   The step that falls (and ends the episode) earns -`fall_cost` instead, 0 by default. Without
   it a fall costs only the reward that is no longer earned, about 0.2 to 1 a step, which a
@@ -640,7 +643,7 @@ class Walk(_AntTask):
 
   def __init__(self, heading=None, target_speed=_WALK_SPEED, random=None, *, start_states=None,
                start_probability=_START_PROBABILITY, fall_cost=0.0,
-               change_interval=float('inf')):
+               change_interval=float('inf'), drift_margin=_DRIFT_MARGIN):
     """Initializes a Walk task.
 
     Args:
@@ -653,6 +656,8 @@ class Walk(_AntTask):
       fall_cost: Non-negative penalty: the reward of the step on which the Ant falls.
       change_interval: Mean seconds between heading changes; inf (the default) keeps the
         episode's heading. Only for drawn headings (`heading` None).
+      drift_margin: Sideways speed (m/s) at which the straight term has fallen to 0.1; a
+        smaller one pulls harder towards walking straight.
 
     Raises:
       ValueError: For an argument out of its range.
@@ -664,6 +669,9 @@ class Walk(_AntTask):
     if heading is not None and math.isfinite(change_interval):
       raise ValueError('change_interval is for the walk task, whose heading is drawn: a task '
                        f'with the fixed heading {heading!r} keeps it.')
+    _check_finite('drift_margin', drift_margin)
+    if np.ndim(drift_margin) != 0 or not drift_margin > 0:
+      raise ValueError(f'drift_margin must be a positive speed in m/s, got {drift_margin!r}.')
     # Per control step: the chance that the heading turns (0 draws nothing at all).
     self._change_chance = _CONTROL_TIMESTEP / float(change_interval)
     _check_finite('fall_cost', fall_cost)
@@ -687,7 +695,7 @@ class Walk(_AntTask):
     self._move = rewards.make_tolerance(bounds=(self._target_speed, float('inf')),
                                         margin=self._target_speed, sigmoid='linear',
                                         value_at_margin=0)
-    self._straight = rewards.make_tolerance(margin=_DRIFT_MARGIN, value_at_margin=0.1,
+    self._straight = rewards.make_tolerance(margin=float(drift_margin), value_at_margin=0.1,
                                             sigmoid='gaussian')
     self._set_heading(0.0 if heading is None else heading)
     super().__init__(random=random)
