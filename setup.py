@@ -29,7 +29,8 @@ setuptools.setup(
     # (A package_dir mapping alone is not seen by setuptools' editable finder for a subpackage.)
     # The assets the models include, common/*.xml, go with them, so that they load by path.
     packages=['locogen_suite', 'locogen_suite.models', 'agents', 'agents.adders',
-              'agents.learners', 'agents.methods', 'agents.comparison'],
+              'agents.comparison', 'agents.envs', 'agents.experiments', 'agents.learners',
+              'agents.methods', 'agents.planning', 'agents.policies', 'agents.utils'],
     package_data={'locogen_suite.models': ['*.xml', 'common/*.xml'],
                   'agents': ['pretrained/*.pt', 'pretrained/*.json', 'pretrained/*.md',
                              'pretrained/before_takeover/*.pt',
@@ -49,7 +50,8 @@ setuptools.setup(
         'plots': ['matplotlib>=3.7.5'],
         'sb3': ['stable-baselines3>=2.4.0'],
         'test': ['pytest>=7.4.4'],
-        # Ray core only, for --actors=ray (agents/ray_env.py); 'ray[default]' adds the dashboard.
+        # Ray core only, for --actors=ray (agents/envs/ray_env.py); 'ray[default]' adds the
+        # dashboard.
         'distributed': ['ray>=2.40.0,<3'],
         'all': ['torch>=2.13.0', 'gymnasium>=1.0.0', 'shimmy[dm-control]>=2.0.0',
                 'imageio>=2.31.0', 'imageio-ffmpeg>=0.5.1', 'matplotlib>=3.7.5',

@@ -21,14 +21,14 @@ def load_policy(path):
 
 
 def mpc_policy(env, **options):
-  """Returns a planner for `env` as `policy(time_step) -> action`: see agents/methods/planner.py.
+  """Returns a planner for `env` as `policy(time_step) -> action`: see agents/planning/planner.py.
 
   It plans from `env.physics` (never stepping it) with the task's own reward. `options` are
   `preset`, `proposal`, `verbose`, `report_every` and the PlannerConfig fields, such as
   `horizon=0.5, num_samples=128`. Its `real_time_factor` and `summary()` report its speed, and
   `close()` stops its rollout threads.
   """
-  from agents.methods import planner  # pylint: disable=g-import-not-at-top
+  from agents.planning import planner  # pylint: disable=g-import-not-at-top
   return planner.mpc_policy(env, **options)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import torch
 
 from agents import core
-from agents import observations
+from agents.envs import observations
 
 
 class GaussianActor(core.Actor):

@@ -19,7 +19,7 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
 import locogen_suite
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import policies
 
 DEFAULT_SLOW_DISTANCE = 2.0  # Metres: full speed beyond, as goto's carrot rows need.

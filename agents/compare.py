@@ -4,9 +4,9 @@ r"""Compares the generalising controllers on goto, held-out goals, a moving goal
       [--episodes=100] [--planner_episodes=30] [--mpc=OPTIONS] [--seed=0] [--out=results]
       [--workers=2] [--video=true] [--reuse]
 
-The controllers are those the registered methods declare (`agents/registry.py`) whose files are
-in --pretrained, and `mpc`, the sampling planner (agents/methods/planner.py, with the --mpc
-options), which needs no file. It plans at about 2x real time, so its rows run
+The controllers are those the registered methods declare (`agents/methods/registry.py`) whose
+files are in --pretrained, and `mpc`, the sampling planner (agents/planning/planner.py, with the
+--mpc options), which needs no file. It plans at about 2x real time, so its rows run
 --planner_episodes each, and the table says so. Every controller runs the same seeded episodes,
 at least --episodes per row; the rows
 are the protocols in agents/comparison/protocols.py (train, far, compass, moving, headings).
@@ -33,11 +33,11 @@ from absl import flags
 
 import locogen_suite
 from agents import episode
-from agents import files
+from agents.utils import files
 from agents import policies
-from agents import primitives
-from agents import registry
-from agents import video
+from agents.policies import primitives
+from agents.methods import registry
+from agents.utils import video
 from agents.comparison import controllers as comparison_controllers
 from agents.comparison import plots
 from agents.comparison import protocols

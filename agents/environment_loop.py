@@ -18,8 +18,8 @@ import time
 import dm_env
 import numpy as np
 
-from agents import counting
-from agents import vector_env
+from agents.utils import counting
+from agents.envs import vector_env
 
 _stop = {'requested': False, 'on_stop': None}
 
@@ -47,10 +47,10 @@ class _BatchOfOne:
     self.info = {}
 
   def reset(self):
-    return vector_env._stack([self._environment.reset()])  # pylint: disable=protected-access
+    return vector_env.stack_time_steps([self._environment.reset()])
 
   def step(self, actions):
-    return vector_env._stack([self._environment.step(actions[0])])  # pylint: disable=protected-access
+    return vector_env.stack_time_steps([self._environment.step(actions[0])])
 
 
 class EnvironmentLoop:

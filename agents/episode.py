@@ -8,7 +8,7 @@ path and the distance to the goal, recorded physics states, video frames. A call
 another measure passes another observer; the loop stays one.
 
 `evaluate` runs seeded deterministic episodes with the observers that evaluate.py prints and
-that every training run ends with (`experiment.train` writes them to eval.json). This module
+that every training run ends with (`experiments.train` writes them to eval.json). This module
 knows the suite and dm_env only, so methods, compare.py and the command lines all use it.
 """
 
@@ -19,7 +19,7 @@ import dm_env
 import numpy as np
 
 import locogen_suite
-from agents import video as video_lib
+from agents.utils import video as video_lib
 
 Policy = Callable[[dm_env.TimeStep], np.ndarray]
 

@@ -9,7 +9,7 @@ r"""Evaluates a deterministic policy on a locogen task, and optionally records a
 `--policy` is a policy file, or the name of a pretrained controller (walk_flat, walk_pos_x, ...:
 the files in agents/pretrained), which works from any folder; `python -m agents.evaluate` runs
 this from any folder too. `--policy=mpc` is the sampling-based planner
-(agents/methods/planner.py), built for the evaluation env; `--mpc` takes its options (or
+(agents/planning/planner.py), built for the evaluation env; `--mpc` takes its options (or
 `preset=NAME`), and its real-time factor joins the metrics.
 
 It prints the metrics as the table that `run.py` ends with; `--json=OUT` writes them as JSON
@@ -34,9 +34,9 @@ os.environ.setdefault('MUJOCO_GL', 'egl')
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import episode
-from agents import files
+from agents.utils import files
 from agents import policies
 
 FLAGS = flags.FLAGS
@@ -45,7 +45,7 @@ FLAGS = flags.FLAGS
 def _mpc_factory(options_text):
   """`env -> planner policy` for --policy=mpc, with the --mpc options (checked here, up front)."""
   import agents  # pylint: disable=g-import-not-at-top
-  from agents.methods import planner  # pylint: disable=g-import-not-at-top
+  from agents.planning import planner  # pylint: disable=g-import-not-at-top
   options = planner.parse_options(options_text)
   planner.make_config(**options)  # Reports a bad option before any env is built.
   return lambda env: agents.mpc_policy(env, verbose=True, report_every=30.0, **options)
@@ -102,7 +102,7 @@ if __name__ == '__main__':
                       'or mpc for the sampling-based planner.', required=True)
   flags.DEFINE_string('mpc', None, 'With --policy=mpc: planner options as NAME=VALUE,... such as '
                       'horizon=0.5,num_samples=128 or preset=responsive (see '
-                      'agents/methods/planner.py).')
+                      'agents/planning/planner.py).')
   flags.DEFINE_string('task', None, 'Task; defaults to the one the policy was trained on.')
   flags.DEFINE_string('task_kwargs', None, 'JSON object of task arguments.')
   flags.DEFINE_integer('episodes', 20, 'Episodes to run.', lower_bound=1)

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents import observations
+from agents.envs import observations
 
 ACTIVATIONS = {'tanh': nn.Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}
 

@@ -28,16 +28,16 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
 import locogen_suite
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import environment_loop
-from agents import experiment
-from agents import files
-from agents import registry
-from agents import run_directory
-from agents import vector_env
+from agents import experiments
+from agents.utils import files
+from agents.methods import registry
+from agents.experiments import run_directory
+from agents.envs import vector_env
 
 _TASKS = sorted({task for _, task in locogen_suite.ALL_TASKS})
-_DEFAULTS = experiment.TrainConfig()
+_DEFAULTS = experiments.TrainConfig()
 
 flags.DEFINE_enum('task', _DEFAULTS.task, _TASKS, 'Task to train on.')
 flags.DEFINE_enum('agent', _DEFAULTS.agent, registry.names(), '; '.join(
@@ -54,7 +54,7 @@ flags.DEFINE_integer('num_envs', _DEFAULTS.num_envs, 'Environments stepped toget
 flags.DEFINE_integer('num_workers', min(2, os.cpu_count() or 1),
                      'Worker processes stepping the environments (0: in this process); for the '
                      'walk, goto and joystick tasks of ppo, reinforce, flat and sac, the threads '
-                     'of the one MuJoCo batch that steps them (agents/rollout_env.py).',
+                     'of the one MuJoCo batch that steps them (agents/envs/rollout_env.py).',
                      lower_bound=0)
 flags.DEFINE_enum('actors', _DEFAULTS.actors, ['local', 'ray'],
                   'Where the environments run: local worker processes (--num_workers) or Ray '
@@ -183,7 +183,7 @@ def main(argv):
   if FLAGS.actors == 'ray' and FLAGS['num_workers'].present:
     sys.exit('error: --num_workers is for --actors=local; Ray runs take --num_actors.')
   workdir = FLAGS.workdir or run_directory.default_path(FLAGS.task, FLAGS.agent, FLAGS.seed)
-  config = experiment.TrainConfig(
+  config = experiments.TrainConfig(
       task=FLAGS.task, agent=FLAGS.agent, num_steps=FLAGS.num_steps, num_envs=FLAGS.num_envs,
       num_workers=FLAGS.num_workers, seed=FLAGS.seed, workdir=workdir, resume=FLAGS.resume,
       noise_obs=FLAGS.noise_obs, noise_hidden=FLAGS.noise_hidden,
@@ -198,7 +198,7 @@ def main(argv):
   for signum in _STOP_SIGNALS:
     signal.signal(signum, _stop)
   try:
-    experiment.train(config)  # It prints the policy's path and the evaluation, and saves both.
+    experiments.train(config)  # It prints the policy's path and the evaluation, and saves both.
   except (ValueError, checkpointing.CheckpointError) as e:
     sys.exit(f'error: {e}')
   except vector_env.WorkerError as e:

@@ -32,9 +32,9 @@ import numpy as np
 
 import locogen_suite
 from agents import episode
-from agents import files
+from agents.utils import files
 from agents import policies
-from agents import primitives
+from agents.policies import primitives
 from locogen_suite import array_files
 from locogen_suite import locogen_ant
 

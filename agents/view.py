@@ -6,7 +6,7 @@ r"""Opens dm_control's viewer with a trained policy, or the planner, driving.
 
 `--policy` is a policy file or the name of a pretrained controller (the files in
 agents/pretrained), which works from any folder, as does `python -m agents.view`. `--policy=mpc`
-is the sampling-based planner (agents/methods/planner.py); it prints its real-time factor every
+is the sampling-based planner (agents/planning/planner.py); it prints its real-time factor every
 10 s. The viewer starts running (dm_control's own starts paused); Space pauses it. In the
 viewer, goto has no time limit, and the goal is a mocap body that the task (and so the
 controller's command) follows:
@@ -34,7 +34,7 @@ from absl import flags
 
 import locogen_suite
 from locogen_suite import display
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import policies
 
 flags.DEFINE_string('policy', None, 'Policy file to run, the name of a pretrained controller in '
@@ -51,8 +51,8 @@ FLAGS = flags.FLAGS
 def main(argv):
   del argv
   import agents  # pylint: disable=g-import-not-at-top
-  from agents import viewer_goal  # pylint: disable=g-import-not-at-top
-  from agents.methods import planner  # pylint: disable=g-import-not-at-top
+  from agents.envs import viewer_goal  # pylint: disable=g-import-not-at-top
+  from agents.planning import planner  # pylint: disable=g-import-not-at-top
   try:
     if FLAGS.policy == 'mpc':
       policy, options = None, planner.parse_options(FLAGS.mpc)

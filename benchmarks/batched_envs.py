@@ -4,7 +4,7 @@ what do the batches cost beyond MuJoCo?
   python benchmarks/batched_envs.py [--num_envs=64] [--steps=300] [--task=walk_pos_x] [--rounds=3]
 
 It steps the same environments with the same random actions in `BatchedEnvironment` with 0, 1
-and 2 worker processes and in `RolloutEnvironment` (agents/rollout_env.py) on 1 and 2 threads.
+and 2 worker processes and in `RolloutEnvironment` (agents/envs/rollout_env.py) on 1 and 2 threads.
 Step by step in turn with the latter, it times raw `mujoco.rollout` on a persistent pool of as
 many threads, stepping the same states (warm starts included) with the same controls: the
 physics alone. It prints environment steps/s (the median of `--rounds` rounds), the speed-up over
@@ -26,9 +26,9 @@ import mujoco
 from mujoco import rollout
 import numpy as np
 
-from agents import environments
-from agents import rollout_env
-from agents import vector_env
+from agents.envs import environments
+from agents.envs import rollout_env
+from agents.envs import vector_env
 
 flags.DEFINE_integer('num_envs', 64, 'Environments in the batch.')
 flags.DEFINE_integer('steps', 300, 'Batched steps to time.')
@@ -65,7 +65,7 @@ def _actions():
 
 def measure_workers(num_workers):
   actions = _actions()
-  with vector_env.BatchedEnvironment(_factory(), FLAGS.num_envs, num_workers) as env:
+  with vector_env.batched(_factory(), FLAGS.num_envs, num_workers) as env:
     env.reset()
     env.step(actions[0])  # Warm up.
     cpu_before, start = _workers_cpu(env), time.perf_counter()

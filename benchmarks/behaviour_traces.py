@@ -33,7 +33,7 @@ try:  # The runner's module after the restructure of issue 22, and before it.
   from agents.experiments import runner as _runner  # pylint: disable=g-import-not-at-top
   TrainConfig, train = _config.TrainConfig, _runner.train
 except ImportError:
-  from agents import experiment as _experiment  # pylint: disable=g-import-not-at-top
+  from agents import experiments as _experiment  # pylint: disable=g-import-not-at-top
   TrainConfig, train = _experiment.TrainConfig, _experiment.train
 
 FLAGS = flags.FLAGS

@@ -19,7 +19,7 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 import numpy as np
 
-from agents import files
+from agents.utils import files
 
 flags.DEFINE_list('runs', None, 'Run folders (each with episodes.csv).', required=True)
 flags.DEFINE_list('labels', None, 'A label per run; default: the folder names.')

@@ -23,9 +23,9 @@ import numpy as np
 import torch
 
 from agents import networks
-from agents import observations
+from agents.envs import observations
 from agents.learners import regression
-from agents.methods import planner as planner_lib
+from agents.planning import planner as planner_lib
 import locogen_suite
 
 flags.DEFINE_integer('episodes', 4, 'Labelled episodes per setting.', lower_bound=1)

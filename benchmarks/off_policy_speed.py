@@ -32,12 +32,12 @@ import numpy as np
 import torch
 
 from agents import agent as agent_lib
-from agents import counting
+from agents.utils import counting
 from agents import environment_loop
-from agents import environments
-from agents import files
+from agents.envs import environments
+from agents.utils import files
 from agents import networks
-from agents import vector_env
+from agents.envs import vector_env
 from agents.adders import replay
 from agents.learners import sac
 
@@ -65,7 +65,7 @@ class _Ours:
   def __init__(self):
     make = functools.partial(environments.make_environment, 'locogen_ant', FLAGS.task, {},
                              FLAGS.seed)
-    self.environment = vector_env.BatchedEnvironment(
+    self.environment = vector_env.batched(
         make, FLAGS.num_envs, FLAGS.num_workers, info=environments.command_velocity)
     spec = self.environment.observation_spec()
     # A walk task's primitive leaves out the command, so that it runs unchanged in other tasks.

@@ -44,8 +44,8 @@ from mujoco import rollout as mj_rollout
 import numpy as np
 
 import locogen_suite
-from agents import files
-from agents.methods import planner as planner_lib
+from agents.utils import files
+from agents.planning import planner as planner_lib
 
 _ROUNDS = flags.DEFINE_integer('rounds', 5, 'Interleaved rounds; tables give medians.')
 _PLANS = flags.DEFINE_integer('plans', 20, 'Plans (or raw rollout calls) per timed block.')

@@ -37,11 +37,11 @@ import torch
 
 from agents import adders
 from agents import environment_loop
-from agents import environments
-from agents import experiment
-from agents import ray_env
-from agents import training
-from agents import vector_env
+from agents.envs import environments
+from agents import experiments
+from agents.envs import ray_env
+from agents.experiments import training
+from agents.envs import vector_env
 from agents.learners import ppo
 
 flags.DEFINE_integer('num_envs', 16, 'Environments in the batch.')
@@ -80,9 +80,9 @@ def _round_trip(env, count):
 def _learner_costs(factory, num_envs):
   """Seconds per batch step of PPO choosing actions, and per update, on `num_envs` envs."""
   torch.set_num_threads(1)  # As run.py's loop does.
-  config = experiment.resolved(experiment.TrainConfig(task=FLAGS.task, num_envs=num_envs))
+  config = experiments.resolved(experiments.TrainConfig(task=FLAGS.task, num_envs=num_envs))
   learner_config = ppo.PPOConfig()
-  with vector_env.BatchedEnvironment(factory, num_envs, 0) as env:
+  with vector_env.batched(factory, num_envs, 0) as env:
     network = training.network_config(config, env.observation_spec(), env.action_spec().shape[0])
     adder = adders.RolloutAdder(learner_config.rollout_length)
     learner = ppo.PPOLearner(network, adder, learner_config)
@@ -121,7 +121,7 @@ def main(argv):
         f'{os.getloadavg()[0]:.2f}; Ray {ray.__version__} on '
         f'{FLAGS.ray_address or "this machine"} ({ray.cluster_resources().get("CPU", 0):g} CPUs)')
 
-  settings = {('local', w): vector_env.BatchedEnvironment(factory, num_envs, w) for w in workers}
+  settings = {('local', w): vector_env.batched(factory, num_envs, w) for w in workers}
   settings.update({('ray', a): ray_env.RayBatchedEnvironment(factory, num_envs, a)
                    for a in actor_counts})
   actions = np.random.default_rng(0).normal(0, 0.3, (steps, num_envs, 8))

@@ -25,7 +25,7 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
 from agents import command_to_goto
-from agents import files
+from agents.utils import files
 from agents.comparison import runner
 
 flags.DEFINE_string('snapshots', None, 'Folder of policy_uUPDATES_WALLs.pt files.', required=True)

@@ -24,7 +24,7 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 import numpy as np
 
-from agents import files
+from agents.utils import files
 
 flags.DEFINE_string('task', 'walk_pos_x', 'locogen_ant task.')
 flags.DEFINE_integer('num_steps', 1_000_000, 'Environment steps for each learner.')
@@ -36,12 +36,12 @@ FLAGS = flags.FLAGS
 
 
 def _train_ours(workdir):
-  from agents import experiment  # pylint: disable=g-import-not-at-top
+  from agents import experiments  # pylint: disable=g-import-not-at-top
   # No final evaluation: the timed part is training, as for Stable-Baselines3.
-  config = experiment.TrainConfig(task=FLAGS.task, num_steps=FLAGS.num_steps, seed=FLAGS.seed,
+  config = experiments.TrainConfig(task=FLAGS.task, num_steps=FLAGS.num_steps, seed=FLAGS.seed,
                                   workdir=workdir, eval_episodes=0)
   start = time.time()
-  experiment.train(config, progress=False)
+  experiments.train(config, progress=False)
   seconds = time.time() - start
   with open(os.path.join(workdir, 'episodes.csv')) as f:
     curve = [(int(r['steps']), float(r['speed'])) for r in csv.DictReader(f)]

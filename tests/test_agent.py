@@ -12,7 +12,7 @@ from agents import agent as agent_lib
 from agents import environment_loop
 from agents import networks
 from agents import policies
-from agents import vector_env
+from agents.envs import vector_env
 from agents.learners import ppo
 from tests import fake_envs
 
@@ -35,7 +35,7 @@ def _reach(make_agent, num_steps=20_000, seed=0):
   actor.update()
   logged = []
   agent = make_agent(actor, learner, adder, logged.append)
-  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  env = vector_env.batched(fake_envs.make_reach, 8)
   environment_loop.EnvironmentLoop(env, agent).run(num_steps=num_steps)
   agent.finish()
   policy = policies.PolicyFunction(learner.policy, {})

@@ -13,17 +13,17 @@ import locogen_suite
 from agents import actors
 from agents import adders
 from agents import agent as agent_lib
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import core
-from agents import counting
+from agents.utils import counting
 from agents import environment_loop
-from agents import environments
+from agents.envs import environments
 from agents import networks
 from agents.learners import on_policy
 from agents import policies
 from agents.learners import ppo
 from agents.learners import reinforce
-from agents import vector_env
+from agents.envs import vector_env
 import agents
 from tests import fake_envs
 
@@ -73,7 +73,7 @@ def test_loop_stops_after_num_steps():
 
 
 def test_adder_marks_termination_truncation_and_reset_steps():
-  env = vector_env.BatchedEnvironment(
+  env = vector_env.batched(
       lambda i: fake_envs.CountingEnv(length=3, terminate_at=2 if i == 0 else None), 2)
   adder = adders.RolloutAdder(length=4)
   timestep = env.reset()
@@ -131,7 +131,7 @@ def test_generalized_advantages_cut_the_trace_at_a_mid_batch_boundary():
 def test_batched_environment_workers_match_in_process():
   results = []
   for workers in (0, 2):
-    with vector_env.BatchedEnvironment(fake_envs.make_reach, 4, num_workers=workers) as env:
+    with vector_env.batched(fake_envs.make_reach, 4, num_workers=workers) as env:
       timestep = env.reset()
       trace = [timestep.observation['state']]
       for i in range(25):
@@ -179,7 +179,7 @@ def test_ppo_learns_reach_far_beyond_random():
         learner.step()
         actor.update()
 
-  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  env = vector_env.batched(fake_envs.make_reach, 8)
   environment_loop.EnvironmentLoop(env, Agent()).run(num_steps=20_000)
   learned = policies.PolicyFunction(learner.policy, {})
   learned_return = _mean_return(learned)
@@ -196,7 +196,7 @@ def test_reinforce_learns_reach_far_beyond_random():
   learner = reinforce.ReinforceLearner(_reach_network(), adder, config)
   actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
   actor.update()
-  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  env = vector_env.batched(fake_envs.make_reach, 8)
   environment_loop.EnvironmentLoop(env, agent_lib.Agent(actor, learner, adder)).run(
       num_steps=10_000)
   assert learner.num_updates == 26
@@ -327,7 +327,7 @@ def test_fast_sampling_log_prob_matches_torch_normal():
 
 def test_worker_errors_reach_the_caller():
   factory = functools.partial(environments.make_environment, 'locogen_ant', 'walk_pos_x', {}, 0)
-  with vector_env.BatchedEnvironment(factory, 2, num_workers=1) as env:
+  with vector_env.batched(factory, 2, num_workers=1) as env:
     env.reset()
     with pytest.raises(ValueError, match='NaN'):
       env.step(np.full((2, 8), np.nan))
@@ -338,7 +338,7 @@ def test_worker_errors_reach_the_caller():
 def test_video_and_atomic_text(tmp_path):
   pytest.importorskip('imageio')
   from agents import episode  # pylint: disable=g-import-not-at-top
-  from agents import files  # pylint: disable=g-import-not-at-top
+  from agents.utils import files  # pylint: disable=g-import-not-at-top
   if os.environ.get('MUJOCO_GL') == 'disable':
     pytest.skip('rendering is off (no libEGL)')
   path = str(tmp_path / 'episode.gif')

@@ -9,13 +9,13 @@ import torch
 
 import agents
 import locogen_suite
-from agents import checkpointing
-from agents import experiment
+from agents.utils import checkpointing
+from agents import experiments
 from agents.methods import block_alternate_to
 
 
 def _config(workdir, resume=False, **overrides):
-  return experiment.TrainConfig(
+  return experiments.TrainConfig(
       task='goto', agent='block_alternate_to', workdir=workdir, resume=resume,
       eval_episodes=0, learner_overrides=dict({
           'num_cycles': 2, 'labels_per_task': 12, 'num_samples': 8, 'horizon': 0.3,
@@ -34,7 +34,7 @@ def _rows(path):
 def test_labels_couple_regress_and_resume_bit_for_bit(tmp_path, monkeypatch, capsys):
   whole = str(tmp_path / 'whole')
   torch.manual_seed(0)  # The network starts from torch's ambient state, as in a fresh process.
-  experiment.train(_config(whole), progress=False)
+  experiments.train(_config(whole), progress=False)
   rows = _rows(os.path.join(whole, 'block_alternate_to.csv'))
   assert len(rows) == 8  # 2 cycles of 4 primitives.
   with open(os.path.join(whole, 'block_alternate_to.csv')) as f:
@@ -58,12 +58,12 @@ def test_labels_couple_regress_and_resume_bit_for_bit(tmp_path, monkeypatch, cap
   monkeypatch.setattr(block_alternate_to, '_label', interrupted)
   torch.manual_seed(0)
   with pytest.raises(KeyboardInterrupt):
-    experiment.train(_config(cut), progress=False)
+    experiments.train(_config(cut), progress=False)
   monkeypatch.setattr(block_alternate_to, '_label', label)
   assert checkpointing.load(os.path.join(cut, 'checkpoint.pt'))['phases_done'] == 5
   capsys.readouterr()
   torch.manual_seed(123)  # Whatever the ambient state, the checkpoint's network is continued.
-  experiment.train(_config(cut, resume=True), progress=False)
+  experiments.train(_config(cut, resume=True), progress=False)
   assert 'resumed at step 60' in capsys.readouterr().out
   resumed = checkpointing.load(os.path.join(cut, 'checkpoint.pt'))
   assert checkpointing.content_hash(resumed['general']) == checkpointing.content_hash(
@@ -80,7 +80,7 @@ def test_labels_couple_regress_and_resume_bit_for_bit(tmp_path, monkeypatch, cap
 
 def test_cycle_zero_plans_alone_and_later_cycles_are_coupled(tmp_path):
   workdir = str(tmp_path / 'run')
-  experiment.train(_config(workdir, prior_cost=0.5), progress=False)
+  experiments.train(_config(workdir, prior_cost=0.5), progress=False)
   header, *rows = [line.split(',') for line in
                    open(os.path.join(workdir, 'block_alternate_to.csv')).read().splitlines()]
   costs = [float(row[header.index('prior_cost')]) for row in rows]
@@ -107,7 +107,7 @@ def _turned(env, yaw):
 
 
 def test_yaw_invariant_inputs_are_the_same_along_every_heading():
-  from agents import observations  # pylint: disable=g-import-not-at-top
+  from agents.envs import observations  # pylint: disable=g-import-not-at-top
   keys = ('joint_angles', 'joint_velocities', 'torso_height', 'torso_gravity', 'torso_velocity',
           'torso_angular_velocity', 'command')
   rng = np.random.default_rng(0)

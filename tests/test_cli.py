@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from agents import checkpointing
+from agents.utils import checkpointing
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _RUN = os.path.join(_REPO, 'agents', 'run.py')
@@ -232,16 +232,16 @@ def test_steer_agent_writes_a_controller_that_evaluate_runs(tmp_path, capsys):
   assert json.loads((workdir / 'eval.json').read_text())['episodes'] == 1
   assert result.stdout.count('evaluation (deterministic, 1 episodes):') == 1  # Not twice.
   # A Python call writes the same files, eval.json included, and prints the same lines.
-  from agents import experiment  # pylint: disable=g-import-not-at-top
+  from agents import experiments  # pylint: disable=g-import-not-at-top
   called = tmp_path / 'python'
-  experiment.train(experiment.TrainConfig(task='goto', agent='steer', workdir=str(called),
+  experiments.train(experiments.TrainConfig(task='goto', agent='steer', workdir=str(called),
                                           eval_episodes=1))
   assert sorted(os.listdir(called)) == sorted(os.listdir(workdir))
   assert (called / 'eval.json').read_text() == (workdir / 'eval.json').read_text()
   assert (capsys.readouterr().out.replace(str(called), 'WORKDIR') ==
           result.stdout.replace(str(workdir), 'WORKDIR'))
-  experiment.train(experiment.TrainConfig(task='goto', agent='steer', workdir=str(tmp_path / 'n'),
+  experiments.train(experiments.TrainConfig(task='goto', agent='steer', workdir=str(tmp_path / 'n'),
                                           eval_episodes=0), progress=False)
   assert not (tmp_path / 'n' / 'eval.json').exists()
   with pytest.raises(ValueError, match='--eval_episodes must be 0 or more'):
-    experiment.train(experiment.TrainConfig(task='goto', agent='steer', eval_episodes=-1))
+    experiments.train(experiments.TrainConfig(task='goto', agent='steer', eval_episodes=-1))

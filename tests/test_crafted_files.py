@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 import torch
 
-from agents import checkpointing
-from agents import loggers
+from agents.utils import checkpointing
+from agents.utils import loggers
 from agents import policies
 from locogen_suite import array_files
 from locogen_suite import locogen_ant

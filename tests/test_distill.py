@@ -9,7 +9,7 @@ import numpy as np
 
 import agents
 import locogen_suite
-from agents import checkpointing
+from agents.utils import checkpointing
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _TINY = ['--task=goto', '--agent=distill', '--network=16,16', '--eval_episodes=0']

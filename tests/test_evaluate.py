@@ -8,7 +8,7 @@ import pytest
 
 def test_pretrained_controllers_resolve_by_name_from_any_folder(tmp_path, monkeypatch):
   import agents  # pylint: disable=g-import-not-at-top
-  from agents import checkpointing  # pylint: disable=g-import-not-at-top
+  from agents.utils import checkpointing  # pylint: disable=g-import-not-at-top
   from agents import policies  # pylint: disable=g-import-not-at-top
   monkeypatch.chdir(tmp_path)  # No agents/pretrained here.
   shipped = os.path.join(os.path.dirname(agents.__file__), 'pretrained', 'walk_flat.pt')

@@ -23,16 +23,16 @@ import pytest
 import torch
 
 import locogen_suite
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import environment_loop
-from agents import experiment
-from agents import files
-from agents import loggers
+from agents import experiments
+from agents.utils import files
+from agents.utils import loggers
 from agents import networks
 from agents import policies
-from agents import primitives
-from agents import run_directory
-from agents import vector_env
+from agents.policies import primitives
+from agents.experiments import run_directory
+from agents.envs import vector_env
 from agents.methods import selector
 from agents.methods import steer
 from tests import fake_envs
@@ -201,7 +201,7 @@ def test_progress_bar_eta_comes_from_the_current_rate(monkeypatch):
 # Item 4: random states in the checkpoint; a resumed run against an uninterrupted one.
 
 def _block_alternate(workdir, resume=False):
-  return experiment.TrainConfig(
+  return experiments.TrainConfig(
       task='goto', agent='block_alternate', num_envs=2, num_workers=0, workdir=workdir,
       resume=resume, eval_episodes=0, learner_overrides={
           'num_cycles': 1, 'rl_steps': 128, 'samples_per_primitive': 16,
@@ -218,7 +218,7 @@ def test_block_alternate_resumed_is_the_uninterrupted_run_bit_for_bit(tmp_path, 
   whole = str(tmp_path / 'whole')
   # The general policy starts from torch's ambient state, as in a fresh process: make it equal.
   torch.manual_seed(0)
-  experiment.train(_block_alternate(whole), progress=False)
+  experiments.train(_block_alternate(whole), progress=False)
 
   # Interrupted (as by Ctrl-C) when the sixth phase starts, after five phases were saved.
   cut = str(tmp_path / 'cut')
@@ -233,13 +233,13 @@ def test_block_alternate_resumed_is_the_uninterrupted_run_bit_for_bit(tmp_path, 
   monkeypatch.setattr(environment_loop.EnvironmentLoop, 'run', interrupted)
   torch.manual_seed(0)
   with pytest.raises(KeyboardInterrupt):
-    experiment.train(_block_alternate(cut), progress=False)
+    experiments.train(_block_alternate(cut), progress=False)
   monkeypatch.setattr(environment_loop.EnvironmentLoop, 'run', run)
   saved = checkpointing.load(os.path.join(cut, 'checkpoint.pt'))
   assert saved['phases_done'] == 5 and saved['updates'] == 1
   capsys.readouterr()
   torch.manual_seed(123)  # Whatever the state at the start, the checkpoint's is continued.
-  experiment.train(_block_alternate(cut, resume=True), progress=False)
+  experiments.train(_block_alternate(cut, resume=True), progress=False)
   assert f'resumed at step {saved["counter"]["steps"]} (update 1)' in capsys.readouterr().out
 
   a = checkpointing.load(os.path.join(whole, 'checkpoint.pt'))
@@ -263,13 +263,13 @@ def test_a_resumed_run_continues_the_random_streams(tmp_path, monkeypatch):
                       lambda self, obs: torch_states.append(torch.get_rng_state()) or
                       sample(self, obs))
   workdir = str(tmp_path / 'run')
-  config = experiment.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0, num_steps=300,
+  config = experiments.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0, num_steps=300,
                                   hidden=(16, 16), workdir=workdir, eval_episodes=0)
-  experiment.train(config, progress=False)
+  experiments.train(config, progress=False)
   first_start, first_torch = starts[0].observation['joint_angles'], torch_states[0]
   starts.clear(), torch_states.clear()
   saved = checkpointing.load(os.path.join(workdir, 'checkpoint.pt'))['random']
-  experiment.train(experiment.TrainConfig(**dict(vars(config), resume=True, num_steps=600)),
+  experiments.train(experiments.TrainConfig(**dict(vars(config), resume=True, num_steps=600)),
                    progress=False)
   resumed_start = starts[0].observation['joint_angles']
   assert not np.array_equal(resumed_start, first_start)
@@ -562,7 +562,7 @@ def test_run_start_removes_only_dead_writers_temporary_files(tmp_path):
 # Items 9-10: batched environments whose workers fail.
 
 def test_every_reply_is_read_after_a_worker_raises():
-  with vector_env.BatchedEnvironment(fake_envs.make_reach, 4, num_workers=2) as env:
+  with vector_env.batched(fake_envs.make_reach, 4, num_workers=2) as env:
     env.reset()
     # Worker 0 raises, worker 1 answers: its reply must not be left for the next call.
     with pytest.raises(AttributeError, match='missing'):
@@ -580,7 +580,7 @@ def test_every_reply_is_read_after_a_worker_raises():
     (np.zeros((4, 2)), 'shape'),
 ])
 def test_actions_are_checked_before_any_environment_steps(bad, message):
-  with vector_env.BatchedEnvironment(fake_envs.make_reach, 4) as env:
+  with vector_env.batched(fake_envs.make_reach, 4) as env:
     env.reset()
     with pytest.raises(ValueError, match=message):
       env.step(bad)
@@ -598,7 +598,7 @@ class _Fragile(fake_envs.ReachEnv):
 
 
 def test_a_step_that_fails_partway_marks_the_batch_for_reset():
-  with vector_env.BatchedEnvironment(_Fragile, 4) as env:
+  with vector_env.batched(_Fragile, 4) as env:
     env.reset()
     env._groups[0].envs[2].fail = True  # pylint: disable=protected-access
     with pytest.raises(RuntimeError, match='gave up'):
@@ -613,7 +613,7 @@ def test_a_step_that_fails_partway_marks_the_batch_for_reset():
 
 
 def test_a_worker_killed_by_signal_is_named_with_its_signal():
-  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 4, num_workers=2)
+  env = vector_env.batched(fake_envs.make_reach, 4, num_workers=2)
   try:
     env.reset()
     process = env._groups[1]._process  # pylint: disable=protected-access
@@ -635,14 +635,14 @@ def test_a_worker_killed_by_signal_is_named_with_its_signal():
 _ORPHAN = """
 import os, signal, sys, time
 sys.path.insert(0, {repo!r})
-from agents import vector_env
+from agents.envs import vector_env
 from tests import fake_envs
 
 def slow(env):
   time.sleep(0.5)
 
 if __name__ == '__main__':
-  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 2, num_workers=1)
+  env = vector_env.batched(fake_envs.make_reach, 2, num_workers=1)
   env.reset()
   print(env._groups[0]._process.pid, flush=True)
   env._groups[0].send('call', slow)
@@ -709,7 +709,7 @@ def test_complex_actions_are_refused_and_change_nothing():
     env.step(np.full(8, 0.5 + 0.5j))
   np.testing.assert_array_equal(env.physics.data.qpos, qpos)
   factory = functools.partial(locogen_suite.load, 'locogen_ant', 'goto')
-  with vector_env.BatchedEnvironment(lambda i: factory(), 2) as batch:
+  with vector_env.batched(lambda i: factory(), 2) as batch:
     batch.reset()
     with pytest.raises(ValueError, match='real'):
       batch.step(np.full((2, 8), 0.5j))

@@ -14,15 +14,15 @@ import agents
 import locogen_suite
 from agents import actors
 from agents import adders
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import environment_loop
-from agents import experiment
+from agents import experiments
 from agents import networks
-from agents import observations
+from agents.envs import observations
 from agents import policies
-from agents import primitives
-from agents import run_directory
-from agents import vector_env
+from agents.policies import primitives
+from agents.experiments import run_directory
+from agents.envs import vector_env
 from agents.comparison import protocols
 from agents.learners import ppo
 from agents.learners import regression
@@ -171,7 +171,7 @@ def test_ppo_trains_a_hybrid_policy_to_pick_and_scale():
                                action_spec=_ChoiceEnv().action_spec())
   actor.update()
   from agents import agent as agent_lib  # pylint: disable=g-import-not-at-top
-  env = vector_env.BatchedEnvironment(_ChoiceEnv, 16)
+  env = vector_env.batched(_ChoiceEnv, 16)
   environment_loop.EnvironmentLoop(env, agent_lib.Agent(actor, learner, adder)).run(
       num_steps=6000)
   choice, scale = learner.policy(torch.zeros(1, 1))[0].tolist()
@@ -272,7 +272,7 @@ def _penalised_primitive_action(weight, general_action):
   actor = actors.GaussianActor(learner.policy, variable_source=learner, adder=recorder,
                                action_spec=_BanditEnv().action_spec())
   from agents import agent as agent_lib  # pylint: disable=g-import-not-at-top
-  env = vector_env.BatchedEnvironment(_BanditEnv, 16)
+  env = vector_env.batched(_BanditEnv, 16)
   loop = environment_loop.EnvironmentLoop(env, agent_lib.Agent(actor, learner, adder))
   loop.run(num_steps=4000)
   inputs, targets = recorder.data()
@@ -386,10 +386,10 @@ def test_world_command_is_the_goal_vector_in_the_world_frame():
 ])
 def test_short_training_run_writes_a_goto_controller(agent, kind, steps_per_update, tmp_path):
   workdir = tmp_path / agent
-  config = experiment.TrainConfig(task='goto', agent=agent, num_envs=2, num_workers=0,
+  config = experiments.TrainConfig(task='goto', agent=agent, num_envs=2, num_workers=0,
                                   num_steps=2000, hidden=(16, 16), workdir=str(workdir),
                                   eval_episodes=0)
-  path = experiment.train(config, progress=False)
+  path = experiments.train(config, progress=False)
   state = checkpointing.load(str(workdir / 'checkpoint.pt'))
   assert state['counter']['steps'] >= 2000
   assert state['updates'] == state['learner']['num_updates'] >= 2000 // steps_per_update - 1

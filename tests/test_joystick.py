@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import locogen_suite
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import command_to_goto
 from agents import networks
 from agents import policies
@@ -170,7 +170,7 @@ def test_an_infinite_change_interval_keeps_the_first_command():
 
 
 def test_its_policies_see_the_tilt_not_the_yaw():
-  from agents import environments  # pylint: disable=g-import-not-at-top
+  from agents.envs import environments  # pylint: disable=g-import-not-at-top
   facts = environments.task_facts('locogen_ant', 'joystick')
   keys = environments.observation_keys(facts, _env().observation_spec())
   assert 'torso_gravity' in keys and 'torso_orientation' not in keys and 'command' in keys
@@ -213,7 +213,7 @@ def test_goal_velocity_is_full_speed_far_slower_near_and_zero_at_the_goal():
 
 def _joystick_policy_file(path, task='joystick'):
   env = _env()
-  from agents import environments  # pylint: disable=g-import-not-at-top
+  from agents.envs import environments  # pylint: disable=g-import-not-at-top
   keys = environments.observation_keys(environments.task_facts('locogen_ant', 'joystick'),
                                        env.observation_spec())
   config = networks.NetworkConfig(obs_keys=keys,

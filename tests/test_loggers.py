@@ -4,8 +4,8 @@ import csv
 import io
 import os
 
-from agents import counting
-from agents import loggers
+from agents.utils import counting
+from agents.utils import loggers
 
 
 def test_counter_adds_into_its_parent_under_a_prefix():

@@ -259,7 +259,7 @@ def _assert_replays(task_name, reference, recorded_observations, change=None):
 
 def record_observations(path=_OBSERVATIONS):
   """Records the observations of every replayed task to `path` (see the module docstring)."""
-  from agents import files  # pylint: disable=g-import-not-at-top
+  from agents.utils import files  # pylint: disable=g-import-not-at-top
   reference = np.load(_DATA / 'reference_rollouts.npz')
   arrays = {}
   for task_name in _recorded_tasks(reference):

@@ -18,9 +18,9 @@ import pytest
 
 import agents
 import locogen_suite
-from agents import checkpointing
-from agents import files
-from agents import run_directory
+from agents.utils import checkpointing
+from agents.utils import files
+from agents.experiments import run_directory
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _RUN = os.path.join(_REPO, 'agents', 'run.py')
@@ -125,7 +125,7 @@ def test_other_write_errors_pass_through(monkeypatch, tmp_path):
 _FILLS_AFTER_FIRST_SAVE = textwrap.dedent('''
     import errno, os, runpy, sys
     sys.path.insert(0, {repo!r})
-    from agents import files
+    from agents.utils import files
     saved = []
 
     class Full:

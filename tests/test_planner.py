@@ -8,8 +8,8 @@ import pytest
 
 import agents
 import locogen_suite
-from agents import viewer_goal
-from agents.methods import planner as planner_lib
+from agents.envs import viewer_goal
+from agents.planning import planner as planner_lib
 from locogen_suite import locogen_ant
 
 _FAST = dict(horizon=0.3, num_samples=16, num_knots=3, nthread=2)

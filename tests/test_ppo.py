@@ -9,7 +9,7 @@ from agents import adders
 from agents import agent as agent_lib
 from agents import environment_loop
 from agents import networks
-from agents import vector_env
+from agents.envs import vector_env
 from agents.learners import ppo
 from tests import fake_envs
 
@@ -60,7 +60,7 @@ def test_training_holds_the_measured_kl_near_the_target_and_logs_the_rate(target
   actor.update()
   logged = []
   agent = agent_lib.Agent(actor, learner, adder, on_update=logged.append)
-  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  env = vector_env.batched(fake_envs.make_reach, 8)
   environment_loop.EnvironmentLoop(env, agent).run(num_steps=8_000)
   kls = [m['approx_kl'] for m in logged[5:]]
   # A schedule (the default) would leave the KL wherever the loss takes it; the rule keeps each
@@ -78,7 +78,7 @@ def _train_reach(num_steps=8_000, **overrides):
   actor.update()
   logged = []
   agent = agent_lib.Agent(actor, learner, adder, on_update=logged.append)
-  env = vector_env.BatchedEnvironment(fake_envs.make_reach, 8)
+  env = vector_env.batched(fake_envs.make_reach, 8)
   environment_loop.EnvironmentLoop(env, agent).run(num_steps=num_steps)
   return learner, logged
 

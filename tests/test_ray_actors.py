@@ -1,7 +1,7 @@
 """Environments on Ray actors (issue 13): the batches of local workers, and actors that die.
 
 The fake environments below are unpickled in Ray's worker processes, which import this module:
-so it imports torch (through agents.experiment) only inside the tests that train.
+so it imports torch (through agents.experiments) only inside the tests that train.
 
 The tests share one local Ray of two CPUs, `ray.init(num_cpus=2)`, started once for the module.
 They skip, saying why, where Ray is not installed (`pip install -e '.[distributed]'`); the checks
@@ -20,9 +20,9 @@ import dm_env
 import numpy as np
 import pytest
 
-from agents import environments
-from agents import ray_env
-from agents import vector_env
+from agents.envs import environments
+from agents.envs import ray_env
+from agents.envs import vector_env
 from tests import fake_envs
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -87,7 +87,7 @@ def test_same_batches_as_local_workers(ray):
   factory = functools.partial(environments.make_environment, 'locogen_ant', 'walk', {}, 3)
   actions = np.random.default_rng(0).uniform(-1, 1, (120, 5, 8))
   info = environments.command_velocity
-  with vector_env.BatchedEnvironment(factory, 5, 0, info=info) as local, \
+  with vector_env.batched(factory, 5, 0, info=info) as local, \
        ray_env.RayBatchedEnvironment(factory, 5, 2, info=info) as remote:  # Slices of 3, 2.
     assert remote.observation_spec() == local.observation_spec()
     assert remote.action_spec() == local.action_spec()
@@ -112,23 +112,23 @@ def _rows(path, leave_out):
 
 
 def _experiment():
-  from agents import experiment  # pylint: disable=g-import-not-at-top
-  return experiment
+  from agents import experiments  # pylint: disable=g-import-not-at-top
+  return experiments
 
 
 def _tiny_run(workdir, **actors):
-  experiment = _experiment()
-  config = experiment.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0, num_steps=256,
+  experiments = _experiment()
+  config = experiments.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0, num_steps=256,
                                   hidden=(16, 16), workdir=str(workdir), eval_episodes=0,
                                   **actors)
-  return experiment.train(config, progress=False)
+  return experiments.train(config, progress=False)
 
 
 def test_same_training_run_as_local_workers(ray, tmp_path, monkeypatch):
   del ray
   # Local workers, not the default rollout batch: its observations and rewards equal the suite's
   # only to rounding, so a training's later steps part from the actors' in the last digits.
-  from agents import rollout_env  # pylint: disable=g-import-not-at-top
+  from agents.envs import rollout_env  # pylint: disable=g-import-not-at-top
   monkeypatch.setattr(rollout_env, 'unsupported', lambda *unused: 'workers')
   _tiny_run(tmp_path / 'local')
   _tiny_run(tmp_path / 'ray', actors='ray', num_actors=2)
@@ -159,7 +159,7 @@ def _unbuildable(index):
 
 def test_same_errors_as_local_workers(ray):
   del ray
-  with vector_env.BatchedEnvironment(_Faulty, 4, 2) as local, \
+  with vector_env.batched(_Faulty, 4, 2) as local, \
        ray_env.RayBatchedEnvironment(_Faulty, 4, num_actors=2) as remote:
     for env in (local, remote):
       env.reset()
@@ -186,7 +186,7 @@ def test_same_errors_as_local_workers(ray):
 def test_a_killed_actor_is_restarted_and_its_episodes_truncated(ray, capsys):
   actions = np.random.default_rng(1).uniform(-1, 1, (60, 4, 1))
   first, second = slice(0, 2), slice(2, 4)  # The two actors' slices.
-  with vector_env.BatchedEnvironment(fake_envs.make_reach, 4, 0) as local, \
+  with vector_env.batched(fake_envs.make_reach, 4, 0) as local, \
        ray_env.RayBatchedEnvironment(fake_envs.make_reach, 4, num_actors=2) as remote:
     _assert_same(remote.reset(), local.reset())
     steps = iter(actions)
@@ -276,16 +276,16 @@ def test_a_training_run_survives_a_killed_actor(ray, tmp_path, monkeypatch, caps
     (dict(actors='cluster'), "--actors must be 'local' or 'ray'"),
 ])
 def test_bad_actor_settings_are_refused(actors, match):
-  experiment = _experiment()
+  experiments = _experiment()
   with pytest.raises(ValueError, match=match):
-    experiment.check_actors(experiment.TrainConfig(**actors))
+    experiments.check_actors(experiments.TrainConfig(**actors))
 
 
 def test_ray_missing_says_how_to_install(monkeypatch):
-  experiment = _experiment()
+  experiments = _experiment()
   monkeypatch.setitem(sys.modules, 'ray', None)  # `import ray` raises ImportError.
   with pytest.raises(ValueError, match=r"needs Ray.*pip install -e '\.\[distributed\]'"):
-    experiment.check_actors(experiment.TrainConfig(actors='ray'))
+    experiments.check_actors(experiments.TrainConfig(actors='ray'))
 
 
 def test_run_py_refuses_num_workers_with_ray():
@@ -298,8 +298,8 @@ def test_run_py_refuses_num_workers_with_ray():
 
 
 def test_default_runs_do_not_import_ray():
-  code = ('import sys; from agents import run, training, experiment; '
-          'print("ray" in sys.modules)')
+  code = ('import sys; from agents import run, experiments; '
+          'from agents.experiments import training; print("ray" in sys.modules)')
   result = subprocess.run([sys.executable, '-c', code], cwd=_REPO, capture_output=True,
                           text=True, timeout=120, check=True)
   assert result.stdout.strip() == 'False'

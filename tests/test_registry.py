@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 
-from agents import registry
+from agents.methods import registry
 
 _REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -83,7 +83,8 @@ def test_a_new_method_runs_through_run_evaluate_and_compare(tmp_path):
 def test_every_registered_method_declares_its_interface():
   for name, module in registry.methods().items():
     assert module.NAME == name
-    assert callable(module.train)
+    # A learning method's builder, or a procedure of its own: one of the two.
+    assert callable(getattr(module, 'builder', None)) != callable(getattr(module, 'train', None))
     assert module.TASKS is None or all(isinstance(t, str) for t in module.TASKS)
     for kind, load in module.POLICY_KINDS.items():
       assert registry.policy_loader(kind) is load

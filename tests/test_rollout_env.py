@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import locogen_suite
-from agents import environments
-from agents import experiment
-from agents import rollout_env
-from agents import training
-from agents import vector_env
+from agents.envs import environments
+from agents import experiments
+from agents.envs import rollout_env
+from agents.experiments import training
+from agents.envs import vector_env
 from locogen_suite import locogen_ant
 
 needs_batch = pytest.mark.skipif(rollout_env.mujoco_batch is None,
@@ -47,7 +47,7 @@ def test_time_steps_equal_the_suite_environments(task, kwargs):
   scale = np.where(np.arange(num_envs) < num_envs // 2, 1.5, 0.15)[:, None]
   info = environments.command_velocity
   with rollout_env.RolloutEnvironment(make, num_envs, num_threads=2, info=info) as batch, \
-       vector_env.BatchedEnvironment(make, num_envs, 0, info=info) as suite:
+       vector_env.batched(make, num_envs, 0, info=info) as suite:
     assert batch.observation_spec() == suite.observation_spec()
     assert batch.action_spec() == suite.action_spec()
     pairs = [(batch.reset(), suite.reset())]
@@ -80,7 +80,7 @@ def test_time_steps_equal_the_suite_environments(task, kwargs):
 def test_start_states_and_commands_are_the_episodes():
   make = _factory('walk', start_states=_POOL, start_probability=0.5)
   with rollout_env.RolloutEnvironment(make, 8) as batch, \
-       vector_env.BatchedEnvironment(make, 8) as suite:
+       vector_env.batched(make, 8) as suite:
     batch.reset(), suite.reset()
     started = batch.call(lambda env: env.task.start_index)
     assert started == suite.call(lambda env: env.task.start_index)
@@ -97,7 +97,7 @@ def test_start_states_and_commands_are_the_episodes():
 def test_bad_actions_raise_as_batched_environments_do(action, message):
   make = _factory('walk_pos_x')
   with rollout_env.RolloutEnvironment(make, 4) as batch, \
-       vector_env.BatchedEnvironment(make, 4) as suite:
+       vector_env.batched(make, 4) as suite:
     batch.reset(), suite.reset()
     errors = []
     for env in (batch, suite):
@@ -115,7 +115,7 @@ def test_bad_actions_raise_as_batched_environments_do(action, message):
 def test_call_sees_the_batch_state_and_keeps_what_it_changes():
   make = _factory('goto')
   with rollout_env.RolloutEnvironment(make, 3) as batch, \
-       vector_env.BatchedEnvironment(make, 3) as suite:
+       vector_env.batched(make, 3) as suite:
     batch.reset(), suite.reset()
     for _ in range(5):
       timestep = batch.step(np.full((3, 8), 0.2))
@@ -175,12 +175,12 @@ def test_what_it_cannot_step_is_said(make, info, reason):
 
 
 def test_training_batches_its_own_task_where_it_can(monkeypatch):
-  config = experiment.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0)
+  config = experiments.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0)
   expected = (rollout_env.RolloutEnvironment if rollout_env.mujoco_batch is not None else
               vector_env.BatchedEnvironment)
   with training.batched_environment(config) as environment:
     assert type(environment) is expected  # pylint: disable=unidiomatic-typecheck
-  pushes = experiment.TrainConfig(task='joystick', num_envs=2, num_workers=0,
+  pushes = experiments.TrainConfig(task='joystick', num_envs=2, num_workers=0,
                                   task_kwargs={'push_speed': 0.5})
   with training.batched_environment(pushes) as environment:
     assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck

@@ -9,7 +9,7 @@ import torch
 from agents import agent as agent_lib
 from agents import environment_loop
 from agents import networks
-from agents import vector_env
+from agents.envs import vector_env
 from agents.adders import replay
 from agents.learners import sac
 from tests import fake_envs
@@ -35,7 +35,7 @@ def _transitions(values, observation_size=2, action_size=1):
 
 def _collect(make_environment, num_envs, steps, n_step=1, discount=0.99):
   """Runs zero actions for `steps` batch steps; returns every stored transition, oldest first."""
-  environment = vector_env.BatchedEnvironment(make_environment, num_envs)
+  environment = vector_env.batched(make_environment, num_envs)
   table = replay.ReplayTable(1000, 1, 1)
   adder = replay.ReplayAdder(table, ['t'], n_step=n_step, discount=discount)
   timestep = environment.reset()
@@ -306,7 +306,7 @@ def test_squashed_gaussian_policy_acts_in_bounds_with_the_right_log_prob():
 
 def test_agent_runs_in_the_environment_loop_and_learns_after_warmup():
   config = sac.SACConfig(batch_size=32, warmup_steps=100, hidden=(32, 32))
-  environment = vector_env.BatchedEnvironment(fake_envs.make_reach, 4)
+  environment = vector_env.batched(fake_envs.make_reach, 4)
   network = sac.network_config(['state'], 2, 1, config)
   table = replay.ReplayTable(10_000, 2, 1)
   learner = sac.SACLearner(network, table, config)

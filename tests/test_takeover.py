@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from agents import policies
-from agents import primitives
+from agents.policies import primitives
 from agents import start_states
 from agents.comparison import switch
 import locogen_suite
@@ -235,7 +235,7 @@ def test_switch_refuses_impossible_times():
 def test_init_policy_starts_from_the_files_network_and_refuses_another():
   import torch  # pylint: disable=g-import-not-at-top
   from agents import networks  # pylint: disable=g-import-not-at-top
-  from agents import training  # pylint: disable=g-import-not-at-top
+  from agents.experiments import training  # pylint: disable=g-import-not-at-top
   path = os.path.join(PLAIN_PRIMITIVES, 'walk_neg_x.pt')
   source = policies.load_policy(path).policy
   fresh = networks.GaussianPolicy(source.config)
@@ -251,7 +251,7 @@ def test_init_policy_starts_from_the_files_network_and_refuses_another():
 def test_init_log_std_resets_only_the_exploration():
   import torch  # pylint: disable=g-import-not-at-top
   from agents import networks  # pylint: disable=g-import-not-at-top
-  from agents import training  # pylint: disable=g-import-not-at-top
+  from agents.experiments import training  # pylint: disable=g-import-not-at-top
   path = os.path.join(PLAIN_PRIMITIVES, 'walk_pos_y.pt')
   source = policies.load_policy(path).policy
   fresh = networks.GaussianPolicy(source.config)
@@ -321,5 +321,5 @@ def test_run_fine_tunes_a_primitive_from_the_pool(tmp_path, pool_file):
 
 
 def torch_load(path):
-  from agents import checkpointing  # pylint: disable=g-import-not-at-top
+  from agents.utils import checkpointing  # pylint: disable=g-import-not-at-top
   return checkpointing.load(str(path))

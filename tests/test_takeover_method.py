@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from agents import environments
-from agents import experiment
+from agents.envs import environments
+from agents import experiments
 from agents import networks
-from agents import observations
+from agents.envs import observations
 from agents import policies
-from agents import primitives
-from agents import rollout_env
+from agents.policies import primitives
+from agents.envs import rollout_env
 from agents.methods import takeover
 import locogen_suite
 from locogen_suite import locogen_ant
@@ -219,10 +219,10 @@ def test_a_fixed_heading_file_must_say_its_heading_and_read_a_command(tmp_path):
 
 
 def test_a_run_writes_the_walker_and_four_primitive_files_of_one_network(tmp_path):
-  config = experiment.TrainConfig(task='walk', agent='takeover', num_steps=2 * 8 * 16,
+  config = experiments.TrainConfig(task='walk', agent='takeover', num_steps=2 * 8 * 16,
                                   num_envs=8, num_workers=1, workdir=str(tmp_path / 'run'),
                                   eval_episodes=0, hidden=(16, 16))
-  path = experiment.train(config, progress=False)
+  path = experiments.train(config, progress=False)
   walker = torch.load(path, weights_only=True)
   assert walker['metadata']['command'] == 'direction'  # On goto through StopAtGoal.
   assert tuple(walker['network_config']['obs_keys']) == takeover.KEYS
@@ -236,30 +236,30 @@ def test_a_run_writes_the_walker_and_four_primitive_files_of_one_network(tmp_pat
 
 
 def test_takeover_runs_on_walk_only(tmp_path):
-  config = experiment.TrainConfig(task='walk_pos_x', agent='takeover', workdir=str(tmp_path))
+  config = experiments.TrainConfig(task='walk_pos_x', agent='takeover', workdir=str(tmp_path))
   with pytest.raises(ValueError, match="runs on the tasks \\['walk'\\]"):
-    experiment.train(config, progress=False)
+    experiments.train(config, progress=False)
 
 
 def test_the_preset_sizes_apply_where_the_config_leaves_the_defaults():
-  resolved = experiment.resolved(experiment.TrainConfig(task='walk', agent='takeover'))
+  resolved = experiments.resolved(experiments.TrainConfig(task='walk', agent='takeover'))
   assert (resolved.num_envs, resolved.num_steps, resolved.hidden) == (256, 16_000_000, (64, 64))
-  given = experiment.resolved(experiment.TrainConfig(task='walk', agent='takeover', num_envs=32))
+  given = experiments.resolved(experiments.TrainConfig(task='walk', agent='takeover', num_envs=32))
   assert given.num_envs == 32
-  assert experiment.resolved(experiment.TrainConfig()).num_envs == 64  # ppo has no sizes.
+  assert experiments.resolved(experiments.TrainConfig()).num_envs == 64  # ppo has no sizes.
 
 
 def test_block_alternate_fine_tunes_fixed_heading_primitives_and_sees_the_tilt(primitive_files,
                                                                                tmp_path):
   from agents.methods import block_alternate  # pylint: disable=g-import-not-at-top
-  config = experiment.TrainConfig(
+  config = experiments.TrainConfig(
       task='goto', agent='block_alternate', num_envs=2, num_workers=0,
       workdir=str(tmp_path / 'run'), eval_episodes=0,
       primitives=os.path.dirname(primitive_files['walk_pos_x']),
       learner_overrides={'num_cycles': 1, 'rl_steps': 64, 'samples_per_primitive': 16,
                          'regression_epochs': 1, 'general_hidden': '16x16',
                          'general_orientation': 'tilt'})
-  path = experiment.train(config, progress=False)
+  path = experiments.train(config, progress=False)
   keys = torch.load(path, weights_only=True)['network_config']['obs_keys']
   assert 'torso_gravity' in keys and 'torso_orientation' not in keys and 'command' in keys
   with pytest.raises(ValueError, match='general_orientation must be one of'):

@@ -10,7 +10,7 @@ import pytest
 
 import locogen_suite
 from agents import episode
-from agents import video
+from agents.utils import video
 # Skips where there is no EGL, and fails instead with LOCOGEN_REQUIRE_EGL=1 (as CI sets).
 from tests.test_locogen_ant import egl  # pylint: disable=unused-import
 

@@ -19,7 +19,7 @@ import dm_env
 import numpy as np
 
 from agents import core
-from agents import observations
+from agents.envs import observations
 
 Transitions = collections.namedtuple(
     'Transitions', 'observation action reward discount next_observation')
@@ -96,7 +96,7 @@ class ReplayAdder(core.Adder):
   def add_first(self, timestep):
     self._observation = observations.flatten(timestep.observation, self._keys)
     if self._observation.ndim == 1:
-      raise ValueError('ReplayAdder expects batched timesteps (see agents/vector_env.py).')
+      raise ValueError('ReplayAdder expects batched timesteps (see agents/envs/vector_env.py).')
     self._last = np.asarray(timestep.step_type) == dm_env.StepType.LAST
     self.reset()
 

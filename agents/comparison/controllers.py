@@ -45,7 +45,7 @@ class FileController:
 
 @dataclasses.dataclass(frozen=True)
 class PlannerController:
-  """The sampling planner (agents/methods/planner.py), built afresh for each episode.
+  """The sampling planner (agents/planning/planner.py), built afresh for each episode.
 
   `options` is the `--mpc` text of evaluate.py ('preset=responsive,num_samples=64'); `nthread`
   its rollout threads, one per core left to each of compare's worker processes.
@@ -59,14 +59,14 @@ class PlannerController:
 
   @property
   def digest(self):
-    from agents.methods import planner  # pylint: disable=g-import-not-at-top
+    from agents.planning import planner  # pylint: disable=g-import-not-at-top
     with open(planner.__file__, 'rb') as f:
       code = f.read()
     return hashlib.sha256(code + json.dumps(self.config(), sort_keys=True).encode()).hexdigest()
 
   def config(self):
     """The planner's settings as a dict (its preset and options resolved)."""
-    from agents.methods import planner  # pylint: disable=g-import-not-at-top
+    from agents.planning import planner  # pylint: disable=g-import-not-at-top
     options = dict({'nthread': self.nthread}, **planner.parse_options(self.options))
     return dataclasses.asdict(planner.make_config(**options))
 
@@ -76,7 +76,7 @@ class PlannerController:
 
   def policy_for(self, env, loaded=None):
     del loaded
-    from agents.methods import planner  # pylint: disable=g-import-not-at-top
+    from agents.planning import planner  # pylint: disable=g-import-not-at-top
     return planner.MPCPolicy(env, planner.PlannerConfig(**self.config()))
 
   def metadata(self):

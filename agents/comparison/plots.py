@@ -9,7 +9,7 @@ import os
 
 import numpy as np
 
-from agents import files
+from agents.utils import files
 from agents.comparison import protocols
 
 

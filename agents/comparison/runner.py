@@ -9,8 +9,8 @@ import dm_env
 import numpy as np
 
 from agents import episode
-from agents import files
-from agents import primitives
+from agents.utils import files
+from agents.policies import primitives
 from agents.comparison import controllers
 from agents.comparison import protocols
 import locogen_suite

@@ -25,9 +25,9 @@ from absl import flags
 import numpy as np
 
 from agents import episode
-from agents import files
+from agents.utils import files
 from agents import policies
-from agents import primitives
+from agents.policies import primitives
 from agents.comparison import plots
 import locogen_suite
 

@@ -6,7 +6,7 @@ from torch import nn
 
 from agents import core
 from agents import networks
-from agents import observations
+from agents.envs import observations
 
 
 def generalized_advantages(rewards, values, next_values, discounts, next_last, gamma, lam):

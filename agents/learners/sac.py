@@ -29,7 +29,7 @@ from torch.nn import functional as F
 
 from agents import core
 from agents import networks
-from agents import observations
+from agents.envs import observations
 
 _HALF_LOG_TWO_PI = 0.5 * math.log(2 * math.pi)
 

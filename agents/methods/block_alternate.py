@@ -29,16 +29,17 @@ import torch
 from agents import actors
 from agents import adders
 from agents import agent as agent_lib
-from agents import checkpointing
-from agents import counting
+from agents.utils import checkpointing
+from agents.utils import counting
 from agents import environment_loop
-from agents import environments
-from agents import loggers
+from agents.envs import environments
+from agents.utils import loggers
 from agents import networks
-from agents import observations
+from agents.envs import observations
 from agents import policies
-from agents import primitives
-from agents import training
+from agents.policies import primitives
+from agents.experiments import config as experiment_config
+from agents.experiments import training
 from agents.learners import ppo
 from agents.learners import regression
 
@@ -119,7 +120,7 @@ def penalized_adder(adder, primitive, general, weight, target, capacity):
 
 def train(config, run, progress=True):
   """Runs block-alternate training; returns the general policy's path."""
-  settings = run.settings(BlockAlternateConfig())
+  settings = experiment_config.settings(config, BlockAlternateConfig())
   settings.validate()
   torch.set_num_threads(1)
   paths = policies.primitive_paths(config.primitives, primitives.PRIMITIVE_TASKS)

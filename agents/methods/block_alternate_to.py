@@ -30,17 +30,18 @@ import time
 import numpy as np
 import torch
 
-from agents import checkpointing
-from agents import environments
+from agents.utils import checkpointing
+from agents.envs import environments
 from agents import episode
-from agents import loggers
+from agents.utils import loggers
 from agents import networks
-from agents import observations
+from agents.envs import observations
 from agents import policies
-from agents import primitives
-from agents import training
+from agents.policies import primitives
+from agents.experiments import config as experiment_config
+from agents.experiments import training
 from agents.learners import regression
-from agents.methods import planner as planner_lib
+from agents.planning import planner as planner_lib
 import locogen_suite
 
 NAME = 'block_alternate_to'
@@ -141,7 +142,7 @@ def goto_metrics(policy, domain, episodes, seed):
 
 def train(config, run, progress=True):
   """Runs Algorithm 1; returns the general policy's path."""
-  settings = run.settings(BlockAlternateTOConfig())
+  settings = experiment_config.settings(config, BlockAlternateTOConfig())
   settings.validate()
   torch.set_num_threads(1)  # The planner's rollout threads get the cores.
   tasks = list(primitives.PRIMITIVE_TASKS)

@@ -25,15 +25,16 @@ import time
 import numpy as np
 import torch
 
-from agents import environments
+from agents.envs import environments
 from agents import episode
-from agents import loggers
+from agents.utils import loggers
 from agents import networks
-from agents import observations
+from agents.envs import observations
 from agents import policies
-from agents import training
+from agents.experiments import config as experiment_config
+from agents.experiments import training
 from agents.learners import regression
-from agents.methods import planner as planner_lib
+from agents.planning import planner as planner_lib
 import locogen_suite
 
 NAME = 'distill'
@@ -92,7 +93,7 @@ def _run_student(policy, domain, task, episodes, seed):
 
 
 def train(config, run, progress=True):
-  settings = run.settings(DistillConfig())
+  settings = experiment_config.settings(config, DistillConfig())
   settings.validate()
   torch.set_num_threads(1)  # The planner's rollout threads get the cores.
   env = locogen_suite.load(config.domain, config.task,

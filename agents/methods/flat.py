@@ -18,4 +18,4 @@ POLICY_KINDS = {}
 FINE_TUNES = True
 CONTROLLERS = {'flat': 'goto_flat.pt', 'flat_walk': 'walk_flat.pt',
                'flat_walk_9M': 'walk_flat_9M.pt'}
-train = ppo.train
+builder = ppo.builder

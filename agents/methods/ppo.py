@@ -1,7 +1,8 @@
 """`ppo`: one Gaussian policy trained with PPO on the task; the primitives are trained so."""
 
 from agents import adders
-from agents import training
+from agents.experiments import config as experiment_config
+from agents.experiments.builder import Builder
 from agents.learners import ppo
 
 NAME = 'ppo'
@@ -25,19 +26,19 @@ FINE_TUNES = True
 CONTROLLERS = {'command': 'goto_command.pt'}
 
 
-def learner_factory(config, make_policy=None):
-  """`make_learner` for `training.train_on_policy`: PPO with its learning rate annealed to 0
-  over the run's budget of control steps."""
-  def make_learner(network, learner_config, control_steps_per_step):
-    adder = adders.RolloutAdder(learner_config.rollout_length)
-    steps_per_update = learner_config.rollout_length * config.num_envs * control_steps_per_step
+def learner_factory(config, settings, make_policy=None):
+  """`make_learner` of a builder: PPO with `settings` and its learning rate annealed to 0 over
+  the run's budget of control steps."""
+  def make_learner(network, control_steps_per_step):
+    adder = adders.RolloutAdder(settings.rollout_length)
+    steps_per_update = settings.rollout_length * config.num_envs * control_steps_per_step
     extra = {} if make_policy is None else {'make_policy': make_policy}
-    learner = ppo.PPOLearner(network, adder, learner_config, seed=config.seed,
+    learner = ppo.PPOLearner(network, adder, settings, seed=config.seed,
                              total_updates=max(1, config.num_steps // steps_per_update), **extra)
     return learner, adder
   return make_learner
 
 
-def train(config, run, progress=True):
-  return training.train_on_policy(config, run, run.settings(ppo.PPOConfig()),
-                                  learner_factory(config), progress)
+def builder(config):
+  settings = experiment_config.settings(config, ppo.PPOConfig())
+  return Builder(settings, learner_factory(config, settings))

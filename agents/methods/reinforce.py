@@ -1,7 +1,8 @@
 """`reinforce`: the original study's method, REINFORCE with a value baseline, and its settings."""
 
 from agents import adders
-from agents import training
+from agents.experiments import config as experiment_config
+from agents.experiments.builder import Builder
 from agents.learners import reinforce
 
 NAME = 'reinforce'
@@ -16,10 +17,11 @@ FINE_TUNES = True
 CONTROLLERS = {}
 
 
-def train(config, run, progress=True):
-  def make_learner(network, learner_config, unused_control_steps):
+def builder(config):
+  settings = experiment_config.settings(config, reinforce.ReinforceConfig())
+
+  def make_learner(network, unused_control_steps):
     # One update per batch of `batch_size` steps, over all environments.
-    adder = adders.RolloutAdder(max(1, learner_config.batch_size // config.num_envs))
-    return reinforce.ReinforceLearner(network, adder, learner_config, seed=config.seed), adder
-  return training.train_on_policy(config, run, run.settings(reinforce.ReinforceConfig()),
-                                  make_learner, progress)
+    adder = adders.RolloutAdder(max(1, settings.batch_size // config.num_envs))
+    return reinforce.ReinforceLearner(network, adder, settings, seed=config.seed), adder
+  return Builder(settings, make_learner)

@@ -11,7 +11,9 @@ import dataclasses
 from agents import adders
 from agents import agent as agent_lib
 from agents import policies
-from agents import training
+from agents.experiments import config as experiment_config
+from agents.experiments import training
+from agents.experiments.builder import Builder
 from agents.learners import sac
 
 NAME = 'sac'
@@ -37,33 +39,31 @@ def save(path, policy, metadata, stop_at_goal=None):
   policies.save_network_policy(path, KIND, policy, metadata, stop_at_goal)
 
 
-def train(config, run, progress=True):
-  settings = run.settings(dataclasses.replace(sac.SACConfig(), hidden=tuple(config.hidden)))
-  environment = training.batched_environment(config)
-  try:
-    spec, action_spec = environment.observation_spec(), environment.action_spec()
-    network = training.network_config(config, spec, action_spec.shape[0])
-    network = dataclasses.replace(network, hidden=tuple(settings.hidden), activation='relu')
+def builder(config):
+  settings = experiment_config.settings(
+      config, dataclasses.replace(sac.SACConfig(), hidden=tuple(config.hidden)))
+  radius = training.stop_radius(config)
+
+  def make_learner(network, unused_control_steps):
     table = adders.ReplayTable(settings.replay_capacity, network.obs_dim, network.action_dim)
     adder = adders.ReplayAdder(table, network.obs_keys, settings.n_step, settings.discount)
-    learner = sac.SACLearner(network, table, settings, seed=config.seed)
-    description = {'task': config.task, 'domain': config.domain, 'agent': config.agent,
-                   'network': network.to_dict(), 'learner': settings.to_dict()}
-    metadata = training.policy_metadata(config, run)
-    radius = training.stop_radius(config)
+    return sac.SACLearner(network, table, settings, seed=config.seed), adder
 
-    def make_agent(on_update):
+  def make_agent(learner, adder, unused_action_spec, run):
+    def make(on_update):
       # A resumed run refills its new, empty table with the restored policy, not at random.
       warmup = settings.warmup_steps if run.start_steps is None else 0
-      actor = sac.SACActor(sac.SquashedGaussianPolicy(network, settings.log_std_bounds),
+      actor = sac.SACActor(sac.SquashedGaussianPolicy(learner.network_config,
+                                                      settings.log_std_bounds),
                            variable_source=learner, adder=adder, warmup_steps=warmup,
                            seed=config.seed)
       actor.update()
       return agent_lib.Agent(actor, learner, on_update=on_update)
+    return make
 
-    return training.run_loop(
-        config, run, environment, learner, make_agent, description,
-        lambda: save(run.policy_path, learner.policy, metadata, radius), progress,
-        num_threads=NUM_THREADS)
-  finally:
-    environment.close()
+  return Builder(
+      settings, make_learner, make_agent=make_agent,
+      save_policy=lambda path, policy, metadata: save(path, policy, metadata, radius),
+      network=lambda network: dataclasses.replace(network, hidden=tuple(settings.hidden),
+                                                  activation='relu'),
+      describe=lambda settings: {'learner': settings.to_dict()}, num_threads=NUM_THREADS)

@@ -12,12 +12,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents import checkpointing
+from agents.utils import checkpointing
 from agents import networks
-from agents import observations
+from agents.envs import observations
 from agents import policies
-from agents import primitives
-from agents import training
+from agents.policies import primitives
+from agents.experiments import config as experiment_config
+from agents.experiments.builder import Builder
 from agents.learners import ppo
 from agents.methods import ppo as ppo_method
 from agents.methods import selector_environment
@@ -163,7 +164,7 @@ def load(path, state):
 POLICY_KINDS = {KIND: load}
 
 
-def train(config, run, progress=True):
+def builder(config):
   if config.act_every < 1:
     raise ValueError(f'act_every must be at least 1, got {config.act_every}.')
   paths = policies.primitive_paths(config.primitives, primitives.PRIMITIVE_TASKS)
@@ -173,10 +174,10 @@ def train(config, run, progress=True):
       selector_environment.make_environment, config.domain, config.task,
       dict(config.task_kwargs), config.seed, stacked, config.act_every)
   make_policy = functools.partial(HybridPolicy, num_choices=len(stacked) + 1)
-  save_policy = lambda path, policy, metadata: save(path, policy, paths, config.act_every,
-                                                    metadata)
-  return training.train_on_policy(
-      config, run, run.settings(ppo.PPOConfig()),
-      ppo_method.learner_factory(config, make_policy), progress,
+  settings = experiment_config.settings(config, ppo.PPOConfig())
+  return Builder(
+      settings, ppo_method.learner_factory(config, settings, make_policy),
+      save_policy=lambda path, policy, metadata: save(path, policy, paths, config.act_every,
+                                                      metadata),
       make_environment=make_environment, info=selector_environment.info,
-      save_policy=save_policy, act_every=config.act_every)
+      act_every=config.act_every)

@@ -10,8 +10,8 @@ import dm_env
 from dm_env import specs
 import numpy as np
 
-from agents import environments
-from agents import observations
+from agents.envs import environments
+from agents.envs import observations
 
 DO_NOTHING = 0  # Choice 0 is the zero action; choice i >= 1 runs primitive i - 1.
 

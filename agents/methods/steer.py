@@ -8,11 +8,11 @@ import math
 
 import numpy as np
 
-from agents import checkpointing
-from agents import environments
-from agents import observations
+from agents.utils import checkpointing
+from agents.envs import environments
+from agents.envs import observations
 from agents import policies
-from agents import primitives
+from agents.policies import primitives
 import locogen_suite
 
 NAME = 'steer'

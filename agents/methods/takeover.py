@@ -17,11 +17,12 @@ The run writes, beside `policy.pt` (the walker along any heading, run on goto th
 steer, the selector, block_alternate and the switch protocol read by name.
 """
 
-import dataclasses
+import os
 
-from agents import environments
 from agents import policies
-from agents import training
+from agents.envs import environments
+from agents.experiments import config as experiment_config
+from agents.experiments.builder import Builder
 from agents.learners import ppo as ppo_learner
 from agents.methods import ppo
 import locogen_suite
@@ -42,23 +43,24 @@ FINE_TUNES = True
 CONTROLLERS = {'takeover_walk': 'walk_takeover.pt'}
 
 
-def primitive_file(run, task):
-  """Where a run writes the primitive of `task` (a walk task of locogen_suite.HEADINGS)."""
-  return run.file(f'{task}.pt')
+def primitive_file(policy_path, task):
+  """Where a run that writes `policy_path` writes the primitive of `task` (a walk task of
+  locogen_suite.HEADINGS): beside it."""
+  return os.path.join(os.path.dirname(policy_path), f'{task}.pt')
 
 
-def train(config, run, progress=True):
-  task_kwargs = dict(config.task_kwargs)
-  task_kwargs.setdefault('change_interval', CHANGE_INTERVAL)
-  config = dataclasses.replace(config, task_kwargs=task_kwargs)
+def builder(config):
   radius = environments.task_facts(config.domain, 'goto').goal_radius
+  settings = experiment_config.settings(config, ppo_learner.PPOConfig())
 
   def save_policy(path, policy, metadata):
     policies.save_policy(path, policy, metadata, stop_at_goal=radius)
     for task, heading in locogen_suite.HEADINGS.items():
-      policies.save_fixed_heading(primitive_file(run, task), policy, heading,
+      policies.save_fixed_heading(primitive_file(path, task), policy, heading,
                                   dict(metadata, task=task))
 
-  return training.train_on_policy(config, run, run.settings(ppo_learner.PPOConfig()),
-                                  ppo.learner_factory(config), progress, save_policy=save_policy,
-                                  keys=KEYS)
+  # The walk task with turns: the run's own environments, stepped in one MuJoCo batch.
+  task_kwargs = dict(config.task_kwargs)
+  task_kwargs.setdefault('change_interval', CHANGE_INTERVAL)
+  return Builder(settings, ppo.learner_factory(config, settings), save_policy=save_policy,
+                 keys=KEYS, task_kwargs=task_kwargs)

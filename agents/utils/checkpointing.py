@@ -23,7 +23,7 @@ import zipfile
 
 import torch
 
-from agents import files
+from agents.utils import files
 
 HASH_KEY = 'content_sha256'
 MARK_KEY = 'content_hashed'  # Written first, the hash last.
@@ -93,7 +93,7 @@ def save(state, path):
 
 def _too_large(path, what, size, limit):
   return CheckpointError(f'{path!r}: {what} {size:,} bytes, past the limit of {limit:,} bytes '
-                         '(MAX_FILE_BYTES in agents/checkpointing.py).')
+                         '(MAX_FILE_BYTES in agents/utils/checkpointing.py).')
 
 
 def read(path):
@@ -119,7 +119,7 @@ def _check_archive(data, path):
   records = data.count(_RECORD_MAGIC)  # An upper bound, counted before zipfile lists them.
   if records > MAX_RECORDS:
     raise CheckpointError(f'{path!r}: its archive holds up to {records:,} records, past the limit '
-                          f'of {MAX_RECORDS:,} (MAX_RECORDS in agents/checkpointing.py).')
+                          f'of {MAX_RECORDS:,} (MAX_RECORDS in agents/utils/checkpointing.py).')
   try:
     infos = zipfile.ZipFile(io.BytesIO(data)).infolist()
   except Exception as e:  # pylint: disable=broad-except
@@ -134,7 +134,7 @@ def _check_archive(data, path):
     if info.filename.endswith('data.pkl') and info.file_size > MAX_PICKLE_BYTES:
       raise CheckpointError(
           f'{path!r}: its pickle ({info.filename}) is {info.file_size:,} bytes, past the limit '
-          f'of {MAX_PICKLE_BYTES:,} (MAX_PICKLE_BYTES in agents/checkpointing.py).')
+          f'of {MAX_PICKLE_BYTES:,} (MAX_PICKLE_BYTES in agents/utils/checkpointing.py).')
 
 
 def _name(entry):
@@ -174,7 +174,8 @@ def _check_sizes(state, path):
       if values > MAX_VALUES or depth >= MAX_DEPTH:  # Counted before anything is pushed.
         raise CheckpointError(
             f'{path!r}: {_name(entry)} makes the file hold more than {MAX_VALUES:,} values or '
-            f'nest deeper than {MAX_DEPTH} (MAX_VALUES, MAX_DEPTH in agents/checkpointing.py).')
+            f'nest deeper than {MAX_DEPTH} (MAX_VALUES, MAX_DEPTH in '
+            'agents/utils/checkpointing.py).')
       # Only what can hold more is walked: plain values and empty containers were counted.
       items = value.items() if isinstance(value, dict) else enumerate(value)
       for key, item in items:

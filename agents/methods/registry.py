@@ -10,7 +10,10 @@ A method is one module in `agents/methods/` (or anywhere on the path) with:
                 (a plain 'gaussian' file needs none: `policies` reads it);
   CONTROLLERS   {label: file name}: its committed controllers, which compare.py runs when the
                 file is in --pretrained;
-  train(config, run, progress) -> the path of the policy file it wrote;
+  builder(config) -> experiments.builder.Builder, for a learning method: its learner and adder,
+                actor and policy file, which `experiments.training.train` runs; or, for a
+                method with a procedure of its own, train(config, run, progress) -> the path
+                of the policy file it wrote;
 and optionally FINE_TUNES = True where its runs can start from --init_policy, OVERLAPS = True
 where its learner can update while its actor collects (--overlap), and
   RECIPES       {name: TrainConfig fields, with 'learner' for learner overrides}: named
@@ -39,7 +42,7 @@ _MODULES = (
     'agents.methods.takeover',
 )
 EXTRA_METHODS_VARIABLE = 'LOCOGEN_METHODS'
-_REQUIRED = ('NAME', 'HELP', 'TASKS', 'PRESET', 'POLICY_KINDS', 'CONTROLLERS', 'train')
+_REQUIRED = ('NAME', 'HELP', 'TASKS', 'PRESET', 'POLICY_KINDS', 'CONTROLLERS')
 
 _methods = None
 
@@ -57,8 +60,11 @@ def methods():
     for module_name in _module_names():
       module = importlib.import_module(module_name)
       missing = [attribute for attribute in _REQUIRED if not hasattr(module, attribute)]
+      if not (hasattr(module, 'builder') or hasattr(module, 'train')):
+        missing.append('builder or train')
       if missing:
-        raise ImportError(f'Method module {module_name} lacks {missing}; see agents/registry.py.')
+        raise ImportError(f'Method module {module_name} lacks {missing}; see '
+                          'agents/methods/registry.py.')
       if module.NAME in found:
         raise ImportError(f'Two method modules are named {module.NAME!r}: '
                           f'{found[module.NAME].__name__} and {module_name}.')

@@ -1,4 +1,4 @@
-"""A training run's folder: its lock, checkpoint, policy file, logs and learner settings.
+"""A training run's folder: its lock, checkpoint, policy file and logs.
 
 Every method trains through one `RunDirectory`, so the rules are written once: a second run in
 the same folder is refused while the first holds the lock, an existing checkpoint needs
@@ -8,14 +8,13 @@ their steps always increase, temporary files of a write killed midway are remove
 `--learner=name=value` overrides are parsed against the method's config dataclass.
 """
 
-import dataclasses
 import errno
 import fcntl
 import os
 
-from agents import checkpointing
-from agents import files
-from agents import loggers
+from agents.utils import checkpointing
+from agents.utils import files
+from agents.utils import loggers
 
 CHECKPOINT = 'checkpoint.pt'
 POLICY = 'policy.pt'
@@ -27,41 +26,17 @@ def default_path(task, agent, seed):
   return os.path.join('runs', f'{task}_{agent}_s{seed}')
 
 
-def override(config, overrides):
-  """Returns dataclass `config` with fields replaced by `overrides` (name -> value or string)."""
-  fields = {f.name: f for f in dataclasses.fields(config)}
-  values = {}
-  for name, value in overrides.items():
-    if name not in fields:
-      raise ValueError(f'Unknown {type(config).__name__} field {name!r}; valid fields: '
-                       f'{sorted(fields)}.')
-    kind = type(getattr(config, name))
-    try:
-      if kind is tuple:  # Layer sizes, written 256x256 since --learner splits at commas.
-        value = tuple(int(v) for v in str(value).replace(',', 'x').split('x') if v)
-      if kind is bool and isinstance(value, str):
-        if value.lower() not in ('true', 'false', '1', '0'):
-          raise ValueError(value)
-        value = value.lower() in ('true', '1')
-      values[name] = kind(value)
-    except ValueError:
-      raise ValueError(f'{name} must be a {kind.__name__}, got {value!r}.') from None
-  return dataclasses.replace(config, **values)
-
-
 class RunDirectory:
   """The folder of one run; use it as a context manager, which holds its lock.
 
   Args:
     path: The folder.
     resume: Whether an existing checkpoint is continued (else it is an error to find one).
-    overrides: `{field: value}` for the method's config, applied by `settings`.
   """
 
-  def __init__(self, path, resume=False, overrides=None):
+  def __init__(self, path, resume=False):
     self.path = path
     self.resume = resume
-    self._overrides = dict(overrides or {})
     self._lock_file = None
     self.start_steps = None  # The restored checkpoint's step count; None on a fresh start.
 
@@ -132,10 +107,6 @@ class RunDirectory:
   @property
   def policy_path(self):
     return self.file(POLICY)
-
-  def settings(self, config):
-    """`config` (a method's or learner's dataclass) with this run's overrides applied."""
-    return override(config, self._overrides)
 
   def restore(self, description):
     """The checkpoint's state when resuming, else None; refuses one made by another run.

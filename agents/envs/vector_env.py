@@ -5,9 +5,12 @@
 timestep's reward and discount, None in dm_env, read 0 and 1. As in dm_env, the step after an
 environment's LAST timestep resets that environment and ignores its action.
 
-With `num_workers=0` the environments live in this process (for tests and debugging); otherwise
-each worker process owns a contiguous slice of them and steps it while the others do too, so two
-workers keep two cores busy.
+A batch is built from worker groups, each stepping a contiguous slice of the environments:
+`LocalGroup` (in this process), `ProcessGroup` (a worker process), and elsewhere Ray actors
+(`ray_env`) and one MuJoCo batch (`rollout_env`). `batched(make_environment, num_envs,
+num_workers)` makes one of worker processes, or with `num_workers=0` one in this process (for
+tests and debugging); two workers keep two cores busy. `stack_time_steps` turns a list of
+time steps into one batched time step.
 
 Failures leave the batch in a known state. Actions are checked (shape, finite, real) before any
 environment sees them. Every worker's reply is read before an error is raised, so no stale reply
@@ -25,7 +28,9 @@ import dm_env
 import numpy as np
 
 
-def _stack(timesteps):
+def stack_time_steps(timesteps):
+  """One time step whose fields are those of `timesteps` stacked along a leading axis (a
+  FIRST step's reward and discount, None in dm_env, read 0 and 1)."""
   step_type = np.array([t.step_type for t in timesteps], dtype=np.int8)
   reward = np.array([0.0 if t.reward is None else t.reward for t in timesteps])
   discount = np.array([1.0 if t.discount is None else t.discount for t in timesteps])
@@ -34,7 +39,8 @@ def _stack(timesteps):
   return dm_env.TimeStep(step_type, reward, discount, observation)
 
 
-def _concat(parts):
+def concat_time_steps(parts):
+  """One batched time step of batched `parts`, concatenated in order."""
   return dm_env.TimeStep(
       np.concatenate([p.step_type for p in parts]), np.concatenate([p.reward for p in parts]),
       np.concatenate([p.discount for p in parts]),
@@ -51,18 +57,24 @@ def reraise(error, trace, where):
   raise raised from error
 
 
-class _LocalGroup:
+class LocalGroup:
   """A slice of environments stepped in this process."""
+
+  in_process = True  # A batch calls it directly; it is then the batch's only group.
 
   def __init__(self, make_environment, indices, info=None):
     self.envs = [make_environment(i) for i in indices]
     self._info = info
 
+  @property
+  def num_envs(self):
+    return len(self.envs)
+
   def _with_info(self, timesteps):
     if self._info is None:
-      return _stack(timesteps), {}
+      return stack_time_steps(timesteps), {}
     infos = [self._info(env) for env in self.envs]
-    return _stack(timesteps), {k: np.array([i[k] for i in infos]) for k in infos[0]}
+    return stack_time_steps(timesteps), {k: np.array([i[k] for i in infos]) for k in infos[0]}
 
   def reset(self):
     return self._with_info([env.reset() for env in self.envs])
@@ -111,7 +123,7 @@ def _worker(connection, make_environment, indices, info):
   group = failure = None
   try:
     try:
-      group = _LocalGroup(make_environment, indices, info)
+      group = LocalGroup(make_environment, indices, info)
     except Exception as error:  # pylint: disable=broad-except
       failure = (error, traceback.format_exc())  # Reported as the reply to the first command.
     while True:
@@ -139,11 +151,14 @@ def _worker(connection, make_environment, indices, info):
       pass
 
 
-class _RemoteGroup:
+class ProcessGroup:
   """A slice of environments owned by a worker process."""
+
+  in_process = False
 
   def __init__(self, context, make_environment, indices, info, number):
     self._number, self._indices = number, list(indices)
+    self.num_envs = len(self._indices)
     self._connection, child = context.Pipe()
     self._process = context.Process(target=_worker,
                                     args=(child, make_environment, indices, info), daemon=True)
@@ -206,38 +221,27 @@ class _RemoteGroup:
 
 
 class BatchedEnvironment:
-  """`num_envs` environments made by `make_environment(index)`, on `num_workers` processes."""
+  """One batch over worker groups, each stepping its contiguous slice of the environments.
 
-  def __init__(self, make_environment, num_envs, num_workers=0, info=None):
-    """Builds the environments.
+  A group has `num_envs` and `in_process`, and runs the commands 'reset', 'step' (its slice of
+  the actions) and 'call'. A group in this process (`in_process`) is called directly and is the
+  batch's only one; the others (worker processes, Ray actors) take `send(command, *arguments)`,
+  `receive()` and `discard_reply()`, and run concurrently.
+  """
 
-    Args:
-      make_environment: Picklable callable, index -> dm_env environment.
-      num_envs: Number of environments.
-      num_workers: Worker processes; 0 steps everything in this process.
-      info: Optional picklable callable, env -> dict of floats, evaluated after every step (for
-        example the speed along the command); the latest values are in `self.info`, batched.
-    """
-    if num_envs < 1:
-      raise ValueError(f'num_envs must be at least 1, got {num_envs}.')
-    if num_workers < 0:
-      raise ValueError(f'num_workers must be >= 0, got {num_workers}.')
-    self.num_envs = num_envs
-    probe = make_environment(0)
-    self._observation_spec, self._action_spec = probe.observation_spec(), probe.action_spec()
-    probe.close()
-    slices = np.array_split(np.arange(num_envs), max(1, min(num_workers, num_envs)))
-    if num_workers == 0:
-      self._groups = [_LocalGroup(make_environment, range(num_envs), info)]
-      self._splits = [num_envs]
-    else:
-      # spawn, not fork: the parent may hold torch threads and OpenGL contexts.
-      context = mp.get_context('spawn')
-      self._groups = [_RemoteGroup(context, make_environment, list(s), info, number)
-                      for number, s in enumerate(slices)]
-      self._splits = [len(s) for s in slices]
+  def __init__(self, groups, observation_spec, action_spec):
+    """A batch of `groups`, whose environments have these specs."""
+    groups = list(groups)
+    if not groups:
+      raise ValueError('A batch needs at least one group of environments.')
+    if len(groups) > 1 and any(group.in_process for group in groups):
+      raise ValueError('A group in this process steps alone: one group per batch.')
+    self._groups = groups
+    self._splits = [group.num_envs for group in groups]
     self._offsets = np.cumsum([0] + self._splits)
-    self._local = num_workers == 0
+    self.num_envs = int(self._offsets[-1])
+    self._observation_spec, self._action_spec = observation_spec, action_spec
+    self._local = groups[0].in_process
     self._broken = None  # Why the batch needs a reset, after a step that failed partway.
     self._out_of_step = False  # A reply may be left unread in a pipe: nothing can be trusted.
     self.info = {}
@@ -282,7 +286,7 @@ class BatchedEnvironment:
   def _gather(self, results):
     timesteps, infos = zip(*results)
     self.info = {k: np.concatenate([i[k] for i in infos]) for k in infos[0]}
-    return _concat(timesteps)
+    return concat_time_steps(timesteps)
 
   def _mark_broken(self, error):
     self._broken = f'{type(error).__name__}: {(str(error).splitlines() or [""])[0][:200]}'
@@ -358,3 +362,40 @@ class BatchedEnvironment:
 
   def __exit__(self, *unused):
     self.close()
+
+
+def batched(make_environment, num_envs, num_workers=0, info=None):
+  """`num_envs` environments made by `make_environment(index)`, on `num_workers` processes.
+
+  Args:
+    make_environment: Picklable callable, index -> dm_env environment.
+    num_envs: Number of environments.
+    num_workers: Worker processes, each owning a contiguous slice; 0 steps everything in this
+      process.
+    info: Optional picklable callable, env -> dict of floats, evaluated after every step (for
+      example the speed along the command); the latest values are in the batch's `info`.
+
+  Returns:
+    A BatchedEnvironment.
+  """
+  if num_envs < 1:
+    raise ValueError(f'num_envs must be at least 1, got {num_envs}.')
+  if num_workers < 0:
+    raise ValueError(f'num_workers must be >= 0, got {num_workers}.')
+  probe = make_environment(0)
+  specs = probe.observation_spec(), probe.action_spec()
+  probe.close()
+  if num_workers == 0:
+    return BatchedEnvironment([LocalGroup(make_environment, range(num_envs), info)], *specs)
+  # spawn, not fork: the parent may hold torch threads and OpenGL contexts.
+  context = mp.get_context('spawn')
+  slices = np.array_split(np.arange(num_envs), min(num_workers, num_envs))
+  groups = []
+  try:
+    for number, indices in enumerate(slices):
+      groups.append(ProcessGroup(context, make_environment, list(indices), info, number))
+  except BaseException:
+    for group in groups:
+      group.close()
+    raise
+  return BatchedEnvironment(groups, *specs)

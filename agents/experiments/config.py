@@ -1,19 +1,12 @@
-"""One training run: a TrainConfig, the method the registry names, its run directory, and the
-deterministic evaluation it ends with (eval.json), the same from run.py and from Python."""
+"""A training run's settings: `TrainConfig`, the method's recipe and preset resolved into it once
+(`resolved`), the checks of what goes together (`check`), and a learner's settings with the
+run's `--learner=name=value` overrides (`settings`)."""
 
 import dataclasses
-import json
 import os
 
-from agents import episode
-from agents import files
-from agents import policies
-from agents import ray_env
-from agents import registry
-from agents import run_directory
-
-
-EVAL = 'eval.json'  # In the workdir: the final evaluation's metrics.
+from agents.envs import ray_env
+from agents.methods import registry
 
 
 @dataclasses.dataclass
@@ -35,7 +28,8 @@ class TrainConfig:
   checkpoint_interval: float = 60.0  # Seconds; a kill -9 loses at most this much training.
   eval_episodes: int = 20  # Deterministic evaluation episodes at the end (0: none).
   task_kwargs: dict = dataclasses.field(default_factory=dict)
-  primitives: str = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'pretrained')
+  primitives: str = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                 'pretrained')
   act_every: int = 3  # Control steps each selector choice is held for.
   # Overrides of the method's or learner's config (e.g. PPOConfig), e.g. {'num_epochs': 10}.
   learner_overrides: dict = dataclasses.field(default_factory=dict)
@@ -104,51 +98,48 @@ def check_actors(config):
     raise ValueError(str(e)) from None
 
 
-def evaluate(config, policy_path):
-  """The evaluation a run ends with; writes its metrics to WORKDIR/eval.json and returns them.
+def override(config, overrides):
+  """Returns dataclass `config` with fields replaced by `overrides` (name -> value or string)."""
+  fields = {f.name: f for f in dataclasses.fields(config)}
+  values = {}
+  for name, value in overrides.items():
+    if name not in fields:
+      raise ValueError(f'Unknown {type(config).__name__} field {name!r}; valid fields: '
+                       f'{sorted(fields)}.')
+    kind = type(getattr(config, name))
+    try:
+      if kind is tuple:  # Layer sizes, written 256x256 since --learner splits at commas.
+        value = tuple(int(v) for v in str(value).replace(',', 'x').split('x') if v)
+      if kind is bool and isinstance(value, str):
+        if value.lower() not in ('true', 'false', '1', '0'):
+          raise ValueError(value)
+        value = value.lower() in ('true', '1')
+      values[name] = kind(value)
+    except ValueError:
+      raise ValueError(f'{name} must be a {kind.__name__}, got {value!r}.') from None
+  return dataclasses.replace(config, **values)
 
-  `eval_episodes` deterministic episodes of the plain task (no `task_kwargs`: no start states,
-  no fall cost), seeded with seed + 1000, apart from the training's episodes.
-  """
-  metrics, _ = episode.evaluate(policies.load_policy(policy_path), config.task,
-                                episodes=config.eval_episodes, seed=config.seed + 1000,
-                                domain=config.domain)
-  files.write_text(os.path.join(config.workdir, EVAL), json.dumps(metrics, indent=2))
-  return metrics
+
+def settings(config, defaults):
+  """`defaults` (a method's or learner's config dataclass) with the run's learner overrides."""
+  return override(defaults, config.learner_overrides)
 
 
-def train(config, progress=True):
-  """Trains, then evaluates (`evaluate`, unless `eval_episodes` is 0); returns the path of the
-  saved policy. Resumes from the workdir's checkpoint. With `progress`, it prints the policy's
-  path and the evaluation's table."""
+def check(config):
+  """ValueError unless the method of `config` takes its task and flags, with the valid choices."""
   check_actors(config)
   method = registry.method(config.agent)
   if method.TASKS is not None and config.task not in method.TASKS:
     raise ValueError(f'--agent={config.agent} runs on the tasks {list(method.TASKS)}, not '
                      f'{config.task!r}; train primitives with --agent=ppo.')
-  if config.init_policy and not getattr(method, 'FINE_TUNES', False):
-    fine_tuning = [name for name, module in registry.methods().items()
-                   if getattr(module, 'FINE_TUNES', False)]
-    raise ValueError(f'--init_policy is for the agents {fine_tuning}, not {config.agent}.')
-  if config.overlap and not getattr(method, 'OVERLAPS', False):
-    overlapping = [name for name, module in registry.methods().items()
-                   if getattr(module, 'OVERLAPS', False)]
-    raise ValueError(f'--overlap is for the on-policy agents {overlapping}, not {config.agent}.')
+  for flag, given, ability, kind in (('--init_policy', config.init_policy, 'FINE_TUNES', ''),
+                                     ('--overlap', config.overlap, 'OVERLAPS', 'on-policy ')):
+    if given and not getattr(method, ability, False):
+      able = [name for name, module in registry.methods().items()
+              if getattr(module, ability, False)]
+      raise ValueError(f'{flag} is for the {kind}agents {able}, not {config.agent}.')
   if config.eval_episodes < 0:
     raise ValueError(f'--eval_episodes must be 0 or more, got {config.eval_episodes}.')
   if config.init_log_std is not None and not config.init_policy:
     raise ValueError('--init_log_std needs --init_policy: it resets the loaded policy\'s '
                      'exploration.')
-  config = resolved(config)
-  workdir = config.workdir or run_directory.default_path(config.task, config.agent, config.seed)
-  config = dataclasses.replace(config, workdir=workdir)
-  with run_directory.RunDirectory(workdir, config.resume, config.learner_overrides) as run:
-    policy_path = method.train(config, run, progress)
-  if progress:
-    print(f'policy: {policy_path}')
-  if config.eval_episodes:
-    metrics = evaluate(config, policy_path)
-    if progress:
-      print(episode.metrics_table(
-          metrics, f'evaluation (deterministic, {config.eval_episodes} episodes):'))
-  return policy_path

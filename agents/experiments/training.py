@@ -1,8 +1,9 @@
 """What every learning method's run shares: batched environments, the loop, checkpoints and logs.
 
-A method builds its learner, adder and actor; `run_loop` then runs them in the environments until
-the step budget, checkpointing every `checkpoint_interval` seconds and at the end, logging
-episodes (and the progress bar) to episodes.csv and learner steps to learner.csv.
+A learning method's builder (`builder.Builder`) says how to make its learner, adder and actor;
+`train` makes them, and `run_loop` runs them in the environments until the step budget,
+checkpointing every `checkpoint_interval` seconds and at the end, logging episodes (and the
+progress bar) to episodes.csv and learner steps to learner.csv.
 
 A checkpoint holds the random states too (torch's, numpy's and each environment's), so a resumed
 run draws new episodes and samples where the interrupted one left off instead of replaying its
@@ -23,16 +24,16 @@ import torch
 
 from agents import actors
 from agents import agent as agent_lib
-from agents import checkpointing
-from agents import counting
+from agents.utils import checkpointing
+from agents.utils import counting
 from agents import environment_loop
-from agents import environments
-from agents import loggers
+from agents.envs import environments
+from agents.utils import loggers
 from agents import networks
 from agents import policies
-from agents import ray_env
-from agents import rollout_env
-from agents import vector_env
+from agents.envs import ray_env
+from agents.envs import rollout_env
+from agents.envs import vector_env
 
 EPISODES_LOG = 'episodes'
 
@@ -57,7 +58,7 @@ def batched_environment(config, make_environment=None, info=environments.command
     if reason is None:
       return rollout_env.RolloutEnvironment(factory, config.num_envs,
                                             max(1, config.num_workers), info=info)
-  return vector_env.BatchedEnvironment(factory, config.num_envs, config.num_workers, info=info)
+  return vector_env.batched(factory, config.num_envs, config.num_workers, info=info)
 
 
 def network_config(config, observation_spec, action_size, keys=None):
@@ -253,29 +254,23 @@ def on_policy_agent(learner, adder, action_spec, overlap=False, seed=0):
   return make_agent
 
 
-def train_on_policy(config, run, learner_config, make_learner, progress=True,
-                    make_environment=None, info=environments.command_velocity, save_policy=None,
-                    keys=None, act_every=None):
-  """Trains one policy with an on-policy learner; returns the policy file's path.
-
-  Args:
-    config, run: The TrainConfig and RunDirectory.
-    learner_config: The learner's config, with the run's overrides applied.
-    make_learner: `(network_config, learner_config, control_steps_per_step) -> (learner,
-      adder)`.
-    make_environment, info: The environments (default: the run's task) and their info.
-    save_policy: `(path, policy, metadata) -> None`; default: a Gaussian policy file.
-    keys: The policy's observation keys (default: the task's, `environments.observation_keys`).
-    act_every: Control steps each action is held for, when it is more than one (a selector).
-  """
-  environment = batched_environment(config, make_environment, info)
+def train(config, run, builder, progress=True):
+  """Trains the policy of a learning method's `builder` (a builder.Builder); returns the policy
+  file's path."""
+  if builder.task_kwargs is not None:
+    config = dataclasses.replace(config, task_kwargs=builder.task_kwargs)
+  environment = batched_environment(config, builder.make_environment, builder.info)
   try:
-    action_size = environment.action_spec().shape[0]
-    network = network_config(config, environment.observation_spec(), action_size, keys)
-    learner, adder = make_learner(network, learner_config, act_every or 1)
+    action_spec = environment.action_spec()
+    network = network_config(config, environment.observation_spec(), action_spec.shape[0],
+                             builder.keys)
+    if builder.network is not None:
+      network = builder.network(network)
+    learner, adder = builder.make_learner(network, builder.act_every or 1)
+    describe = builder.describe or (lambda settings: {
+        'act_every': builder.act_every, 'learner': dataclasses.asdict(settings)})
     description = {'task': config.task, 'domain': config.domain, 'agent': config.agent,
-                   'network': network.to_dict(), 'act_every': act_every,
-                   'learner': dataclasses.asdict(learner_config)}
+                   'network': network.to_dict(), **describe(builder.settings)}
     if config.task_kwargs:
       description['task_kwargs'] = json.dumps(config.task_kwargs, sort_keys=True)
     if config.init_policy:
@@ -284,13 +279,14 @@ def train_on_policy(config, run, learner_config, make_learner, progress=True,
       if config.init_log_std is not None:
         description['init_log_std'] = config.init_log_std
     metadata = policy_metadata(config, run)
-    if save_policy is None:
-      radius = stop_radius(config)
-      save_policy = functools.partial(policies.save_policy, stop_at_goal=radius)
-    return run_loop(config, run, environment, learner,
-                    on_policy_agent(learner, adder, environment.action_spec(), config.overlap,
-                                    config.seed),
-                    description,
-                    lambda: save_policy(run.policy_path, learner.policy, metadata), progress)
+    save_policy = builder.save_policy or functools.partial(policies.save_policy,
+                                                           stop_at_goal=stop_radius(config))
+    if builder.make_agent is None:
+      make_agent = on_policy_agent(learner, adder, action_spec, config.overlap, config.seed)
+    else:
+      make_agent = builder.make_agent(learner, adder, action_spec, run)
+    return run_loop(config, run, environment, learner, make_agent, description,
+                    lambda: save_policy(run.policy_path, learner.policy, metadata), progress,
+                    builder.num_threads)
   finally:
     environment.close()

@@ -7,7 +7,7 @@ weights, so one batched forward pass gives all K actions.
 
 import numpy as np
 
-from agents import observations
+from agents.envs import observations
 import locogen_suite
 
 # The primitive tasks, one per world heading the suite names.

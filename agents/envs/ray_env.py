@@ -29,7 +29,7 @@ import uuid
 import dm_env
 import numpy as np
 
-from agents import vector_env
+from agents.envs import vector_env
 
 INSTALL = "pip install -e '.[distributed]'"
 MAX_RESTARTS = 10  # Per actor: a node lost now and then is survived; a crash loop ends the run.
@@ -66,7 +66,7 @@ def connect(address=None):
   return ray
 
 
-class _Group(vector_env._LocalGroup):  # pylint: disable=protected-access
+class _Group(vector_env.LocalGroup):
   """The worker processes' group, able to start again after its actor was restarted."""
 
   def __init__(self, make_environment, indices, info=None):
@@ -146,10 +146,13 @@ def _where(mask, a, b):
 
 
 class _ActorGroup:
-  """The driver's side of one `EnvironmentActor`: the interface of vector_env's `_RemoteGroup`."""
+  """The driver's side of one `EnvironmentActor`: a group as vector_env's `ProcessGroup` is."""
+
+  in_process = False
 
   def __init__(self, actor_class, make_environment, indices, info, number, max_restarts):
     self._number, self._indices = number, list(indices)
+    self.num_envs = len(self._indices)
     self._max_restarts = max_restarts
     self.actor = actor_class.remote(make_environment, self._indices, info)
     self._process = None  # The actor process that replied last.
@@ -277,23 +280,16 @@ class RayBatchedEnvironment(vector_env.BatchedEnvironment):
       # Ray would wait for CPUs that never come.
       raise ValueError(f'--num_actors={num_actors} needs {num_actors * cpus_per_actor:g} CPUs; '
                        f'the Ray cluster has {cpus:g}.')
-    # What BatchedEnvironment.__init__ sets, with actors in place of worker processes, so that
-    # all of its methods (checks, errors, batching) are the ones that run.
-    self.num_envs = num_envs
     probe = make_environment(0)
-    self._observation_spec, self._action_spec = probe.observation_spec(), probe.action_spec()
+    specs = probe.observation_spec(), probe.action_spec()
     probe.close()
     actor_class = ray.remote(
         num_cpus=cpus_per_actor, max_restarts=max_restarts, max_task_retries=0)(EnvironmentActor)
     slices = np.array_split(np.arange(num_envs), num_actors)
-    self._groups = [_ActorGroup(actor_class, make_environment, s.tolist(), info, number,
-                                max_restarts) for number, s in enumerate(slices)]
-    self._splits = [len(s) for s in slices]
-    self._offsets = np.cumsum([0] + self._splits)
-    self._local = False
-    self._broken = None
-    self._out_of_step = False
-    self.info = {}
+    # A batch of actor groups: BatchedEnvironment's checks, errors and batching all run as they
+    # do for worker processes.
+    super().__init__([_ActorGroup(actor_class, make_environment, s.tolist(), info, number,
+                                  max_restarts) for number, s in enumerate(slices)], *specs)
 
   @property
   def actors(self):

@@ -8,7 +8,7 @@ import os
 import sys
 import time
 
-from agents import files
+from agents.utils import files
 
 # The largest CSV log a resumed run reads and trims, and its longest row. A row is about 150
 # characters (learner.csv; episodes.csv 72), a 380k-step SAC run's two logs 350 kB: 1 GiB is some
@@ -31,7 +31,7 @@ def _rows(f, path):
       if read[0] > MAX_ROW_CHARS:
         raise ValueError(f'{path}: the row at line {read[1]} is longer than {MAX_ROW_CHARS:,} '
                          'characters, the limit of a log row (MAX_ROW_CHARS in '
-                         'agents/loggers.py); this is not a locogen log.')
+                         'agents/utils/loggers.py); this is not a locogen log.')
       yield line
   try:
     for row in csv.reader(lines()):
@@ -55,7 +55,7 @@ def _check_size(path):
   size = os.path.getsize(path)
   if size > MAX_LOG_BYTES:
     raise ValueError(f'{path} is {size:,} bytes, past the limit of {MAX_LOG_BYTES:,} for a log '
-                     'that a resumed run reads (MAX_LOG_BYTES in agents/loggers.py); move it '
+                     'that a resumed run reads (MAX_LOG_BYTES in agents/utils/loggers.py); move it '
                      'away to resume.')
 
 

@@ -2,7 +2,7 @@
 
 import contextlib
 
-from agents import files
+from agents.utils import files
 
 
 def _camera_id(physics, camera):

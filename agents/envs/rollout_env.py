@@ -34,8 +34,8 @@ import mujoco
 import numpy as np
 from dm_control.rl import control
 
-from agents import environments
-from agents import vector_env
+from agents.envs import environments
+from agents.envs import vector_env
 from locogen_suite import locogen_ant
 
 try:  # MuJoCo 3.17 and later.
@@ -97,8 +97,11 @@ def _sizes(model):
 class _RolloutGroup:
   """All the environments, as the one group a `BatchedEnvironment` steps in its process."""
 
+  in_process = True
+
   def __init__(self, make_environment, num_envs, num_threads, info):
     self.envs = [make_environment(i) for i in range(num_envs)]
+    self.num_envs = num_envs
     first = self.envs[0]
     # Environment 0's task scores every state, given each environment's goal or command, so the
     # tasks must be equal but for their random streams; none has started an episode yet.
@@ -246,18 +249,11 @@ class RolloutEnvironment(vector_env.BatchedEnvironment):
       raise ValueError(f'num_envs must be at least 1, got {num_envs}.')
     if num_threads < 1:
       raise ValueError(f'num_threads must be at least 1, got {num_threads}.')
-    # What BatchedEnvironment.__init__ sets, with one group that steps every environment in this
-    # process, so that all of its methods (checks, errors, batching) are the ones that run.
-    self.num_envs = num_envs
-    self._groups = [_RolloutGroup(make_environment, num_envs, num_threads, info)]
-    first = self._groups[0].envs[0]
-    self._observation_spec, self._action_spec = first.observation_spec(), first.action_spec()
-    self._splits = [num_envs]
-    self._offsets = np.cumsum([0] + self._splits)
-    self._local = True
-    self._broken = None
-    self._out_of_step = False
-    self.info = {}
+    # One group that steps every environment in this process: BatchedEnvironment's checks,
+    # errors and batching all run as for any other group.
+    group = _RolloutGroup(make_environment, num_envs, num_threads, info)
+    first = group.envs[0]
+    super().__init__([group], first.observation_spec(), first.action_spec())
 
   def _step(self, actions):
     # One group: its time step is the batch's, with nothing to slice or stack.

@@ -1,0 +1,10 @@
+"""Training runs: `TrainConfig` and `train(config)`, which run.py calls and a Python caller may.
+
+  config         TrainConfig, and the method's recipe and preset resolved into it
+  runner         train: the method, its run directory, the evaluation in eval.json
+  training       what the learning methods' runs share: environments, the loop, checkpoints
+  run_directory  a run's folder: lock, checkpoint, resume checks, logs, overrides
+"""
+
+from agents.experiments.config import TrainConfig, check_actors, resolved, with_recipe
+from agents.experiments.runner import EVAL, evaluate, train

@@ -1,0 +1,53 @@
+"""One training run: the method the registry names, its run directory, and the deterministic
+evaluation it ends with (eval.json), the same from run.py and from Python."""
+
+import dataclasses
+import json
+import os
+
+from agents import episode
+from agents import policies
+from agents.experiments import run_directory
+from agents.experiments import training
+from agents.experiments.config import check, resolved
+from agents.methods import registry
+from agents.utils import files
+
+EVAL = 'eval.json'  # In the workdir: the final evaluation's metrics.
+
+
+def evaluate(config, policy_path):
+  """The evaluation a run ends with; writes its metrics to WORKDIR/eval.json and returns them.
+
+  `eval_episodes` deterministic episodes of the plain task (no `task_kwargs`: no start states,
+  no fall cost), seeded with seed + 1000, apart from the training's episodes.
+  """
+  metrics, _ = episode.evaluate(policies.load_policy(policy_path), config.task,
+                                episodes=config.eval_episodes, seed=config.seed + 1000,
+                                domain=config.domain)
+  files.write_text(os.path.join(config.workdir, EVAL), json.dumps(metrics, indent=2))
+  return metrics
+
+
+def train(config, progress=True):
+  """Trains, then evaluates (`evaluate`, unless `eval_episodes` is 0); returns the path of the
+  saved policy. Resumes from the workdir's checkpoint. With `progress`, it prints the policy's
+  path and the evaluation's table."""
+  check(config)
+  method = registry.method(config.agent)
+  config = resolved(config)
+  workdir = config.workdir or run_directory.default_path(config.task, config.agent, config.seed)
+  config = dataclasses.replace(config, workdir=workdir)
+  with run_directory.RunDirectory(workdir, config.resume) as run:
+    if hasattr(method, 'builder'):  # A learning method: the shared loop runs its parts.
+      policy_path = training.train(config, run, method.builder(config), progress)
+    else:  # A method with a procedure of its own (cycles, planner labels, no learning at all).
+      policy_path = method.train(config, run, progress)
+  if progress:
+    print(f'policy: {policy_path}')
+  if config.eval_episodes:
+    metrics = evaluate(config, policy_path)
+    if progress:
+      print(episode.metrics_table(
+          metrics, f'evaluation (deterministic, {config.eval_episodes} episodes):'))
+  return policy_path
