@@ -18,9 +18,9 @@ if __package__ in (None, ''):  # Run as a script: make the repository's packages
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
-import locogen_suite
-from agents.utils import checkpointing
 from agents import policies
+from agents.utils import checkpointing
+import locogen_suite
 
 DEFAULT_SLOW_DISTANCE = 2.0  # Metres: full speed beyond, as goto's carrot rows need.
 

@@ -31,18 +31,18 @@ os.environ.setdefault('MUJOCO_GL', 'egl')
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
-import locogen_suite
 from agents import episode
-from agents.utils import files
 from agents import policies
-from agents.policies import primitives
-from agents.methods import registry
-from agents.utils import video
 from agents.comparison import controllers as comparison_controllers
 from agents.comparison import plots
 from agents.comparison import protocols
 from agents.comparison import runner
 from agents.comparison import switch
+from agents.methods import registry
+from agents.policies import primitives
+from agents.utils import files
+from agents.utils import video
+import locogen_suite
 
 PLANNER = 'mpc'  # The sampling planner: a controller with no file.
 PRETRAINED = os.path.join(os.path.dirname(os.path.abspath(__file__)), 'pretrained')

@@ -18,8 +18,8 @@ import time
 import dm_env
 import numpy as np
 
-from agents.utils import counting
 from agents.envs import vector_env
+from agents.utils import counting
 
 _stop = {'requested': False, 'on_stop': None}
 

@@ -18,8 +18,8 @@ from typing import Callable, Optional, Sequence
 import dm_env
 import numpy as np
 
-import locogen_suite
 from agents.utils import video as video_lib
+import locogen_suite
 
 Policy = Callable[[dm_env.TimeStep], np.ndarray]
 

@@ -34,10 +34,10 @@ os.environ.setdefault('MUJOCO_GL', 'egl')
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
-from agents.utils import checkpointing
 from agents import episode
-from agents.utils import files
 from agents import policies
+from agents.utils import checkpointing
+from agents.utils import files
 
 FLAGS = flags.FLAGS
 

@@ -27,14 +27,14 @@ os.environ.setdefault('MUJOCO_GL', 'egl')  # Training renders nothing; this avoi
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
-import locogen_suite
-from agents.utils import checkpointing
 from agents import environment_loop
 from agents import experiments
-from agents.utils import files
-from agents.methods import registry
-from agents.experiments import run_directory
 from agents.envs import vector_env
+from agents.experiments import run_directory
+from agents.methods import registry
+from agents.utils import checkpointing
+from agents.utils import files
+import locogen_suite
 
 _TASKS = sorted({task for _, task in locogen_suite.ALL_TASKS})
 _DEFAULTS = experiments.TrainConfig()

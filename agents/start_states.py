@@ -30,11 +30,11 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 import numpy as np
 
-import locogen_suite
 from agents import episode
-from agents.utils import files
 from agents import policies
 from agents.policies import primitives
+from agents.utils import files
+import locogen_suite
 from locogen_suite import array_files
 from locogen_suite import locogen_ant
 

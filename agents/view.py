@@ -32,10 +32,10 @@ if __package__ in (None, ''):  # Run as a script: make the repository's packages
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
+from agents import policies
+from agents.utils import checkpointing
 import locogen_suite
 from locogen_suite import display
-from agents.utils import checkpointing
-from agents import policies
 
 flags.DEFINE_string('policy', None, 'Policy file to run, the name of a pretrained controller in '
                     'agents/pretrained (walk_flat, walk_pos_x, goto_steer, ...), or mpc for the '

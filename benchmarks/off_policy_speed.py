@@ -32,14 +32,14 @@ import numpy as np
 import torch
 
 from agents import agent as agent_lib
-from agents.utils import counting
 from agents import environment_loop
-from agents.envs import environments
-from agents.utils import files
 from agents import networks
-from agents.envs import vector_env
 from agents.adders import replay
+from agents.envs import environments
+from agents.envs import vector_env
 from agents.learners import sac
+from agents.utils import counting
+from agents.utils import files
 
 flags.DEFINE_string('task', 'walk_pos_x', 'locogen_ant task.')
 flags.DEFINE_integer('num_steps', 20_000, 'Environment steps for each learner.')

@@ -43,9 +43,9 @@ import mujoco
 from mujoco import rollout as mj_rollout
 import numpy as np
 
-import locogen_suite
-from agents.utils import files
 from agents.planning import planner as planner_lib
+from agents.utils import files
+import locogen_suite
 
 _ROUNDS = flags.DEFINE_integer('rounds', 5, 'Interleaved rounds; tables give medians.')
 _PLANS = flags.DEFINE_integer('plans', 20, 'Plans (or raw rollout calls) per timed block.')

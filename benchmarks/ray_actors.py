@@ -37,11 +37,11 @@ import torch
 
 from agents import adders
 from agents import environment_loop
-from agents.envs import environments
 from agents import experiments
+from agents.envs import environments
 from agents.envs import ray_env
-from agents.experiments import training
 from agents.envs import vector_env
+from agents.experiments import training
 from agents.learners import ppo
 
 flags.DEFINE_integer('num_envs', 16, 'Environments in the batch.')

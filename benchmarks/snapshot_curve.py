@@ -25,8 +25,8 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
 from agents import command_to_goto
-from agents.utils import files
 from agents.comparison import runner
+from agents.utils import files
 
 flags.DEFINE_string('snapshots', None, 'Folder of policy_uUPDATES_WALLs.pt files.', required=True)
 flags.DEFINE_integer('episodes', 20, 'Goals of the train row per snapshot.', lower_bound=1)

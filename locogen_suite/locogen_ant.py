@@ -18,8 +18,6 @@ import collections.abc
 import functools
 import importlib.resources
 import math
-import os
-import zipfile
 
 from dm_control import mujoco
 from dm_control.rl import control
@@ -30,8 +28,9 @@ from lxml import etree
 import mujoco as mj
 import numpy as np
 
-from locogen_suite import array_files
 from locogen_suite import rewards
+from locogen_suite import start_states as start_state_pools
+from locogen_suite.frames import rollout_orientation, rollout_upright, to_yaw_frame
 
 _CONTROL_TIMESTEP = 0.05  # As in the original study; the model's timestep is 0.01 s.
 _WALK_TIME_LIMIT = 10
@@ -75,7 +74,6 @@ _START_PROBABILITY = 0.5
 # A heading change turns a quarter either way or reverses, so the heading stays on one of the four
 # primitives' axes when it starts on one, and every change is a takeover of one by another.
 _TURNS = (np.pi / 2, np.pi, -np.pi / 2)
-_QUATERNION_TOLERANCE = 1e-6  # MuJoCo keeps the free joint's quaternion normalised to rounding.
 
 # The fixed-heading walk tasks and the world heading (radians) each walks along.
 HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': np.pi, 'walk_pos_y': np.pi / 2,
@@ -386,54 +384,6 @@ class Physics(mujoco.Physics):
     return math.hypot(*self.goal_vector())
 
 
-def _yaw_axis(orientation, epsilon=0.0):
-  """(cos, sin) of the yaw: the torso's x-axis projected on the plane, normalised.
-
-  `orientation` is a flattened (row-major) rotation matrix, or a batch of them. With `epsilon`
-  the norm is `sqrt(cos^2 + sin^2) + epsilon`, else a zero norm counts as 1. One matrix is done
-  in float arithmetic: the observations need it at every step, and numpy would cost 10x more.
-  """
-  if np.ndim(orientation) == 1:
-    cos, sin = float(orientation[0]), float(orientation[3])
-    norm = math.sqrt(cos * cos + sin * sin) + epsilon if epsilon else math.hypot(cos, sin) or 1.0
-    return cos / norm, sin / norm
-  orientation = np.asarray(orientation)
-  cos, sin = orientation[..., 0], orientation[..., 3]
-  if epsilon:
-    norm = np.sqrt(cos * cos + sin * sin) + epsilon
-  else:
-    norm = np.hypot(cos, sin)
-    norm = np.where(norm > 0, norm, 1.0)
-  return cos / norm, sin / norm
-
-
-def _rotate(cos, sin, vector):
-  """Rotates `vector`s (x, y) by the angle whose cosine and sine are given (batched or not)."""
-  if isinstance(cos, float):
-    x, y = vector
-    return np.array([cos * x - sin * y, sin * x + cos * y])
-  vector = np.asarray(vector, np.float64)
-  x, y = vector[..., 0], vector[..., 1]
-  return np.stack([cos * x - sin * y, sin * x + cos * y], -1)
-
-
-def to_yaw_frame(orientation, vector):
-  """Rotates world-plane `vector`s into the yaw frame of torso `orientation`s (batched or not)."""
-  cos, sin = _yaw_axis(orientation)
-  return _rotate(cos, -sin, vector)
-
-
-def from_yaw_frame(orientation, vector):
-  """Rotates yaw-frame `vector`s (such as the `command` observation) back into the world plane.
-
-  It inverts `to_yaw_frame`, and needs only the `torso_orientation` observation, so a policy can
-  use it on any time step. Its norm carries 1e-9, as it did when the selector learned from it:
-  its inputs stay bit for bit what they were in training.
-  """
-  cos, sin = _yaw_axis(orientation, epsilon=1e-9)
-  return _rotate(cos, sin, vector)
-
-
 # Joystick's track term for a standing command: a gaussian of the horizontal speed.
 _joystick_still = rewards.make_tolerance(margin=_MIN_MARGIN, value_at_margin=0.1,
                                          sigmoid='gaussian')
@@ -558,59 +508,10 @@ class _AntTask(base.Task):
 
 
 def load_start_states(source):
-  """Returns a pool of start states for `Walk`: read-only float64 (qpos [N, 15], qvel [N, 14]).
-
-  Args:
-    source: A .npz file (a path) holding arrays `qpos` and `qvel`, as agents/start_states.py
-      writes it, read without unpickling anything; a mapping with those two arrays; or one
-      [N, 29] array of each state's qpos and qvel side by side.
-
-  Raises:
-    ValueError: If the file cannot be read as such, or the states are not N >= 1 real, finite
-      states of this Ant (15 positions with a unit quaternion, 14 velocities).
-  """
-  nq, nv = _FREEJOINT_QPOS + _NUM_JOINTS, _FREEJOINT_QVEL + _NUM_JOINTS
-  where = 'start_states'
-  if isinstance(source, (str, bytes, os.PathLike)):
-    where = f'start_states file {os.fsdecode(source)!r}'
-    try:  # Sizes checked before the data is read (array_files.MAX_START_STATES).
-      source = array_files.load(source, ('qpos', 'qvel'), where=where)
-    except array_files.TooLarge:
-      raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
-      raise ValueError(f'{where} cannot be read as a .npz of arrays (it is never unpickled): '
-                       f'{e}') from e
-  if isinstance(source, collections.abc.Mapping):
-    missing = [key for key in ('qpos', 'qvel') if key not in source]
-    if missing:
-      raise ValueError(f'{where} lacks {missing}: it must hold arrays qpos [N, {nq}] and qvel '
-                       f'[N, {nv}].')
-    qpos, qvel = np.asarray(source['qpos']), np.asarray(source['qvel'])
-  else:
-    states = np.asarray(source)
-    if states.ndim != 2 or states.shape[1] != nq + nv:
-      raise ValueError(f'{where} must be [N, {nq + nv}] (qpos and qvel side by side), got shape '
-                       f'{states.shape}.')
-    qpos, qvel = states[:, :nq], states[:, nq:]
-  for name, array, size in (('qpos', qpos, nq), ('qvel', qvel, nv)):
-    if array.dtype.kind not in 'iuf':
-      raise ValueError(f'{where}: {name} must hold real numbers, got dtype {array.dtype}.')
-    if array.ndim != 2 or array.shape[1] != size or not len(array):
-      raise ValueError(f'{where}: {name} must be [N, {size}] with N >= 1 (this Ant has nq={nq}, '
-                       f'nv={nv}), got shape {array.shape}.')
-    if not np.all(np.isfinite(array)):
-      raise ValueError(f'{where}: {name} holds NaN or inf.')
-  if len(qpos) != len(qvel):
-    raise ValueError(f'{where}: qpos has {len(qpos)} states and qvel {len(qvel)}.')
-  norms = np.linalg.norm(qpos[:, 3:7], axis=1)
-  worst = int(np.argmax(abs(norms - 1)))
-  if abs(norms[worst] - 1) > _QUATERNION_TOLERANCE:
-    raise ValueError(f'{where}: the torso quaternion qpos[:, 3:7] must have unit norm; state '
-                     f'{worst} has norm {norms[worst]:.6g}.')
-  pool = np.array(qpos, np.float64), np.array(qvel, np.float64)
-  for array in pool:
-    array.flags.writeable = False  # Shared by every episode: set into physics, never changed.
-  return pool
+  """A pool of start states for `Walk` (`start_states.load` with this Ant's sizes): read-only
+  float64 (qpos [N, 15], qvel [N, 14])."""
+  return start_state_pools.load(source, _FREEJOINT_QPOS + _NUM_JOINTS,
+                                _FREEJOINT_QVEL + _NUM_JOINTS)
 
 
 class Walk(_AntTask):
@@ -1136,47 +1037,6 @@ class Joystick(_AntTask):
     if self._fall_cost:
       reward = np.where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
     return reward
-
-
-def rollout_upright(qpos):
-  """`Physics.torso_upright` for batches of qpos [..., nq], from the free joint's quaternion.
-
-  Rollouts return states but no body poses. The world z-component of the torso's z-axis is
-  entry (2, 2) of the rotation matrix of the normalised quaternion (w, x, y, z), as MuJoCo forms it.
-  """
-  w, x, y, z = (qpos[..., 3 + i] for i in range(4))
-  return (w * w - x * x - y * y + z * z) / (w * w + x * x + y * y + z * z)
-
-
-def _rotation_terms():
-  """[16, 9]: entry e (row-major) of the rotation matrix of a unit quaternion q = (w, x, y, z) is
-  identity_e + sum_ab terms[4a + b, e] q_a q_b."""
-  w, x, y, z = range(4)
-  entries = [((y, y, -2), (z, z, -2)), ((x, y, 2), (w, z, -2)), ((x, z, 2), (w, y, 2)),
-             ((x, y, 2), (w, z, 2)), ((x, x, -2), (z, z, -2)), ((y, z, 2), (w, x, -2)),
-             ((x, z, 2), (w, y, -2)), ((y, z, 2), (w, x, 2)), ((x, x, -2), (y, y, -2))]
-  terms = np.zeros((16, 9))
-  for entry, products in enumerate(entries):
-    for a, b, weight in products:
-      terms[4 * a + b, entry] = weight
-  return terms
-
-
-_ROTATION_TERMS = _rotation_terms()
-_IDENTITY = np.eye(3).ravel()
-
-
-def rollout_orientation(qpos):
-  """`Physics.torso_orientation` for batches of qpos [..., nq]: the rotation matrix of the free
-  joint's normalised quaternion (w, x, y, z), flattened row-major, as MuJoCo forms xmat.
-
-  One matrix product of the quaternion's pairwise products, over their sum of squares (the
-  normalisation), costs a third of forming the nine entries one by one.
-  """
-  quaternion = qpos[..., 3:7]
-  products = (quaternion[..., :, None] * quaternion[..., None, :]).reshape(
-      quaternion.shape[:-1] + (16,))
-  return products @ _ROTATION_TERMS / products[..., ::5].sum(-1, keepdims=True) + _IDENTITY
 
 
 def rollout_fallen(qpos):

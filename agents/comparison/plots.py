@@ -9,8 +9,8 @@ import os
 
 import numpy as np
 
-from agents.utils import files
 from agents.comparison import protocols
+from agents.utils import files
 
 
 def plot_trajectories(records, out, goal_radius, distance=protocols.get('compass').goal_distance):

@@ -9,10 +9,10 @@ import dm_env
 import numpy as np
 
 from agents import episode
-from agents.utils import files
-from agents.policies import primitives
 from agents.comparison import controllers
 from agents.comparison import protocols
+from agents.policies import primitives
+from agents.utils import files
 import locogen_suite
 
 # The goto rows, over which the fall rate is counted.

@@ -25,10 +25,10 @@ from absl import flags
 import numpy as np
 
 from agents import episode
-from agents.utils import files
 from agents import policies
-from agents.policies import primitives
 from agents.comparison import plots
+from agents.policies import primitives
+from agents.utils import files
 import locogen_suite
 
 FLAGS = flags.FLAGS

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from locogen_suite import locogen_ant
+from locogen_suite import frames
 
 
 def torso_gravity(observation):
@@ -50,7 +50,7 @@ def with_world_command(observation):
   MLP would otherwise have to learn the product of the torso's rotation and the command. It needs
   the observation alone, so it works on any stock goto time step.
   """
-  world = locogen_ant.from_yaw_frame(observation['torso_orientation'], observation['command'])
+  world = frames.from_yaw_frame(observation['torso_orientation'], observation['command'])
   return dict(observation, world_command=world)
 
 
@@ -60,5 +60,5 @@ def with_heading_command(observation, direction):
   fixed heading sees whatever its task commands."""
   orientation = np.asarray(observation['torso_orientation'])
   direction = np.broadcast_to(direction, orientation.shape[:-1] + (2,))
-  return dict(observation, command=locogen_ant.to_yaw_frame(orientation, direction))
+  return dict(observation, command=frames.to_yaw_frame(orientation, direction))
 

@@ -24,16 +24,16 @@ import torch
 
 from agents import actors
 from agents import agent as agent_lib
-from agents.utils import checkpointing
-from agents.utils import counting
 from agents import environment_loop
-from agents.envs import environments
-from agents.utils import loggers
 from agents import networks
 from agents import policies
+from agents.envs import environments
 from agents.envs import ray_env
 from agents.envs import rollout_env
 from agents.envs import vector_env
+from agents.utils import checkpointing
+from agents.utils import counting
+from agents.utils import loggers
 
 EPISODES_LOG = 'episodes'
 

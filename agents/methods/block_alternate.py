@@ -29,19 +29,19 @@ import torch
 from agents import actors
 from agents import adders
 from agents import agent as agent_lib
-from agents.utils import checkpointing
-from agents.utils import counting
 from agents import environment_loop
-from agents.envs import environments
-from agents.utils import loggers
 from agents import networks
-from agents.envs import observations
 from agents import policies
-from agents.policies import primitives
+from agents.envs import environments
+from agents.envs import observations
 from agents.experiments import config as experiment_config
 from agents.experiments import training
 from agents.learners import ppo
 from agents.learners import regression
+from agents.policies import primitives
+from agents.utils import checkpointing
+from agents.utils import counting
+from agents.utils import loggers
 
 NAME = 'block_alternate'
 HELP = 'Approach 3 of the study: primitives and a general policy, trained in turn'

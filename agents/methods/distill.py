@@ -25,16 +25,16 @@ import time
 import numpy as np
 import torch
 
-from agents.envs import environments
 from agents import episode
-from agents.utils import loggers
 from agents import networks
-from agents.envs import observations
 from agents import policies
+from agents.envs import environments
+from agents.envs import observations
 from agents.experiments import config as experiment_config
 from agents.experiments import training
 from agents.learners import regression
 from agents.planning import planner as planner_lib
+from agents.utils import loggers
 import locogen_suite
 
 NAME = 'distill'

@@ -12,16 +12,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from agents.utils import checkpointing
 from agents import networks
-from agents.envs import observations
 from agents import policies
-from agents.policies import primitives
+from agents.envs import observations
 from agents.experiments import config as experiment_config
 from agents.experiments.builder import Builder
 from agents.learners import ppo
 from agents.methods import ppo as ppo_method
 from agents.methods import selector_environment
+from agents.policies import primitives
+from agents.utils import checkpointing
 
 NAME = 'selector'
 HELP = 'a policy over the frozen primitives (PPO on a choice and a scale)'

@@ -8,11 +8,11 @@ import math
 
 import numpy as np
 
-from agents.utils import checkpointing
+from agents import policies
 from agents.envs import environments
 from agents.envs import observations
-from agents import policies
 from agents.policies import primitives
+from agents.utils import checkpointing
 import locogen_suite
 
 NAME = 'steer'

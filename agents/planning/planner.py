@@ -65,6 +65,7 @@ import mujoco
 from mujoco import rollout as mj_rollout
 import numpy as np
 
+from locogen_suite import frames
 from locogen_suite import locogen_ant
 
 METHODS = ('sampling', 'mppi', 'cem')
@@ -440,7 +441,7 @@ class Planner:
     counted = np.ones_like(rewards)
     counted[:, 1:] = np.cumprod(~fell[:, :-1], axis=1)
     costs = -(rewards * counted).sum(1)
-    upright = locogen_ant.rollout_upright(qpos)
+    upright = frames.rollout_upright(qpos)
     costs += config.fall_cost * (fell | (upright < config.fall_upright)).any(1)
     costs += config.control_cost * np.square(controls).mean(2).sum(1)
     if config.upright_cost:
