@@ -4,7 +4,7 @@ r"""Compares the generalising controllers on goto, held-out goals, a moving goal
       [--episodes=100] [--planner_episodes=30] [--mpc=OPTIONS] [--seed=0] [--out=results]
       [--workers=2] [--video=true] [--reuse]
 
-The controllers are those the registered methods declare (`agents/methods/registry.py`) whose
+The controllers are those the registered methods declare (`agents/registry.py`) whose
 files are in --pretrained, and `mpc`, the sampling planner (agents/planning/planner.py, with the
 --mpc options), which needs no file. It plans at about 2x real time, so its rows run
 --planner_episodes each, and the table says so. Every controller runs the same seeded episodes,
@@ -33,12 +33,12 @@ from absl import flags
 
 from agents import episode
 from agents import policies
+from agents import registry
 from agents.comparison import controllers as comparison_controllers
 from agents.comparison import plots
 from agents.comparison import protocols
 from agents.comparison import runner
 from agents.comparison import switch
-from agents.methods import registry
 from agents.policies import primitives
 from agents.utils import files
 from agents.utils import video

@@ -29,9 +29,9 @@ from absl import flags
 
 from agents import environment_loop
 from agents import experiments
+from agents import registry
 from agents.envs import vector_env
 from agents.experiments import run_directory
-from agents.methods import registry
 from agents.utils import checkpointing
 from agents.utils import files
 import locogen_suite

@@ -5,8 +5,8 @@ run's `--learner=name=value` overrides (`settings`)."""
 import dataclasses
 import os
 
+from agents import registry
 from agents.envs import ray_env
-from agents.methods import registry
 
 
 @dataclasses.dataclass

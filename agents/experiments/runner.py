@@ -7,10 +7,10 @@ import os
 
 from agents import episode
 from agents import policies
+from agents import registry
 from agents.experiments import run_directory
 from agents.experiments import training
 from agents.experiments.config import check, resolved
-from agents.methods import registry
 from agents.utils import files
 
 EVAL = 'eval.json'  # In the workdir: the final evaluation's metrics.

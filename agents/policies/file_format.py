@@ -8,7 +8,7 @@ callable has exactly the signature `dm_control.viewer.launch(env, policy=...)` e
 
 This module reads the 'gaussian' kind (one MLP policy: a primitive, a flat policy or a
 command-conditioned general policy) itself; the methods that write other kinds register their
-loaders (`agents/methods/registry.py`). A file that references other policy files (a selector's
+loaders (`agents/registry.py`). A file that references other policy files (a selector's
 primitives) names each by its path relative to itself, with its SHA-256, so that a replaced
 primitive is refused instead of silently driving a selector trained on another. References
 stay inside the referencing file's folder: `references` copies primitives from elsewhere beside it.
@@ -22,7 +22,7 @@ import hashlib
 import os
 
 from agents import networks
-from agents.methods import registry
+from agents import registry
 from agents.policies import building
 from agents.policies.fields import field, is_dict, is_number
 from agents.policies.wrappers import (FixedHeading, GoalVelocity, PolicyFunction, PREVIOUS_ACTION,

@@ -64,7 +64,7 @@ def methods():
         missing.append('builder or train')
       if missing:
         raise ImportError(f'Method module {module_name} lacks {missing}; see '
-                          'agents/methods/registry.py.')
+                          'agents/registry.py.')
       if module.NAME in found:
         raise ImportError(f'Two method modules are named {module.NAME!r}: '
                           f'{found[module.NAME].__name__} and {module_name}.')
