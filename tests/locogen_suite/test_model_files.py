@@ -1,5 +1,5 @@
-"""The shipped MJCF files: one definition of the robot, models that load by path, and a suite model
-that is the one the tasks had before the robot got a file of its own.
+"""locogen_suite/models/, the shipped MJCF files: one definition of the robot, models that load by
+path, and a suite model that is the one the tasks had before the robot got a file of its own.
 
 tests/data/locogen_ant_before_issue_10.xml is xml/locogen_ant.xml as it was, when it was the
 only definition of the model; tests/data/reference_rollouts.npz holds rollouts of every task
@@ -13,7 +13,7 @@ from ant.xml and locogen_arena.xml with:
 
 After an intended change of an observation, record them again (and say why in the commit) with:
 
-  python -c "from tests import test_model_files as t; t.record_observations()"
+  python -c "from tests.locogen_suite import test_model_files as t; t.record_observations()"
 """
 
 import collections
@@ -29,12 +29,13 @@ import pytest
 
 import locogen_suite
 from locogen_suite import locogen_ant
+from tests import helpers
 from tests import test_packaging as packaging
 
-_DATA = pathlib.Path(__file__).parent / 'data'
+_DATA = pathlib.Path(helpers.REPO) / 'tests' / 'data'
 _BEFORE = _DATA / 'locogen_ant_before_issue_10.xml'
 _OBSERVATIONS = _DATA / 'reference_observations.npz'
-_XML = pathlib.Path(__file__).resolve().parents[1] / 'xml'
+_XML = pathlib.Path(helpers.REPO) / 'xml'
 _MODELS = ('ant', 'locogen_ant', 'locogen_arena')
 # What the suite's Physics and tasks read by name.
 _NAMED = {'body': ['torso', 'goal'], 'sensor': ['torso_velocimeter', 'torso_gyro'],

@@ -1,4 +1,4 @@
-"""The scripted `steer` controller's choices."""
+"""agents/methods/steer.py: the scripted `steer` controller's choices."""
 
 import math
 

@@ -1,4 +1,5 @@
-"""--agent=sac through run.py: a tiny run writes a loadable squashed-Gaussian policy and resumes."""
+"""agents/methods/sac.py: a tiny --agent=sac run of run.py writes a loadable squashed-Gaussian
+policy, and resumes."""
 
 import os
 import subprocess
@@ -8,8 +9,9 @@ import numpy as np
 
 import agents
 import locogen_suite
+from tests import helpers
 
-_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+_REPO = helpers.REPO
 _TINY = ['--task=walk_pos_x', '--agent=sac', '--num_envs=2', '--num_workers=0', '--network=16,16',
          '--eval_episodes=0', '--learner=warmup_steps=200,batch_size=32']
 

@@ -1,4 +1,5 @@
-"""Every task and every Gymnasium environment pickles, and an unpickled one steps identically."""
+"""locogen_suite: every task (locogen_ant), tolerance (rewards) and Gymnasium environment
+(gym_envs) pickles, and an unpickled one steps identically."""
 
 import copy
 import pickle

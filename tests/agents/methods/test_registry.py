@@ -1,4 +1,4 @@
-"""The method registry: a method added as one module and one line runs through every CLI."""
+"""agents/methods/registry.py: a method added as one module and one line runs through every CLI."""
 
 import json
 import os
@@ -10,8 +10,9 @@ import textwrap
 import pytest
 
 from agents.methods import registry
+from tests import helpers
 
-_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+_REPO = helpers.REPO
 
 # A whole method: it writes a policy file of its own kind, which stands still.
 _TOY_METHOD = textwrap.dedent('''

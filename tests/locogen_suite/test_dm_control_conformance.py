@@ -1,4 +1,4 @@
-"""dm_control's own suite tests, run unchanged over the locogen domains.
+"""locogen_suite/locogen_ant.py under dm_control's own suite tests, run unchanged over its tasks.
 
 `suite_test.SuiteTest` is parameterised at import time over `dm_control.suite.ALL_TASKS` (and
 REWARD_VIZ). We import it while those tuples hold only locogen's tasks, so that this file tests our

@@ -1,4 +1,4 @@
-"""locogen_suite.walkers.Ant in dm_control's own locomotion arenas and tasks."""
+"""locogen_suite/walkers.py: the Ant walker in dm_control's own locomotion arenas and tasks."""
 
 import os
 import warnings
