@@ -3,6 +3,12 @@
 Each must be refused quickly, with little memory, in one line naming the field and the limit.
 They are loaded in a child process (one fork per file) whose address space is capped, so that a
 regression fails the test with a MemoryError instead of calling the kernel's OOM killer.
+
+The files are of several modules (checkpoints, policy files, start-state pools, logs), so the
+probe over all of them stays here. The checks that need no probe are in the test files of the
+modules that refuse them (tests/agents/policies/test_building.py and test_file_format.py,
+tests/agents/utils/test_loggers.py, tests/locogen_suite/test_array_files.py and
+test_locogen_ant_start_states.py), which craft their files with the helpers here.
 """
 
 import io
@@ -21,9 +27,9 @@ import numpy as np
 import pytest
 import torch
 
+from agents import policies
 from agents.utils import checkpointing
 from agents.utils import loggers
-from agents import policies
 from locogen_suite import array_files
 from locogen_suite import locogen_ant
 
@@ -306,51 +312,3 @@ def test_the_crafted_zip_members_are_what_numpy_and_zipfile_read(tmp_path):
   with np.load(path) as pool:
     assert pool['qpos'].shape == (100_000, 15) and not pool['qpos'].any()
     assert pool['qvel'].shape == (100_000, 14) and not pool['qvel'].any()
-
-
-def test_weights_of_other_shapes_are_refused_before_the_network_is_built(tmp_path, monkeypatch):
-  state = checkpointing.load(_WALK_POS_X)
-  path = str(tmp_path / 'policy.pt')
-  # About 4.07M parameters, under the limit, but the stored weights are narrower.
-  width, inputs = state['network_config']['hidden'][0], state['network_config']['obs_dim']
-  checkpointing.save(dict(state, network_config=dict(state['network_config'],
-                                                     hidden=[2000, 2000])), path)
-  built = []
-  monkeypatch.setattr(torch.nn.Module, 'load_state_dict',
-                      lambda self, *args, **kwargs: built.append(self))
-  with pytest.raises(checkpointing.CheckpointError,
-                     match=rf"state_dict\['mean.hidden.0.weight'\] is shape \({width}, {inputs}\), "
-                           rf'but its network_config makes it shape \(2000, {inputs}\)'):
-    policies.load_policy(path)
-  assert not built
-  deep = dict(state['network_config'], hidden=[8] * (policies.MAX_HIDDEN_LAYERS + 1))
-  checkpointing.save(dict(state, network_config=deep), path)
-  with pytest.raises(checkpointing.CheckpointError, match='at most 16 positive layer sizes'):
-    policies.load_policy(path)
-
-
-def test_too_many_references_are_refused_before_any_is_read(tmp_path):
-  references = [{'task': f't{i}', 'path': 'x.pt', 'sha256': '0' * 64}
-                for i in range(policies.MAX_PRIMITIVES + 1)]
-  with pytest.raises(checkpointing.CheckpointError, match='at most 16 references'):
-    policies.load_references(str(tmp_path / 'selector.pt'), references)
-
-
-@pytest.mark.parametrize('shape, message', [
-    ((10, 15), r'qpos declares shape \(10, 15\) of float64 \(1,200 bytes\), but the file holds'),
-    ((2, 10**9), r'qpos declares shape \(2, 1000000000\) of float64: 16,000,000,000 bytes, past'),
-])
-def test_a_pool_header_is_checked_against_the_data_and_the_limits(tmp_path, shape, message):
-  path = str(tmp_path / 'pool.npz')
-  write_zip(path, [('qpos.npy', npy_header(shape), 80), ('qvel.npy', npy_header((1, 14)), 112)])
-  with pytest.raises(ValueError, match=message):
-    array_files.load(path)
-
-
-def test_a_log_within_the_limits_is_trimmed_row_by_row(tmp_path):
-  path = str(tmp_path / 'log.csv')
-  with open(path, 'w', newline='') as f:
-    f.write('steps,note\r\n1,"two\nlines"\r\n2,b\r\n3,c\r\n4,tor')
-  assert loggers.trim_csv(path, 2) == 2
-  assert open(path, newline='').read() == 'steps,note\r\n1,"two\nlines"\r\n2,b\r\n'
-  assert loggers.trim_csv(path, 5) == 0

@@ -1,32 +1,33 @@
-"""Behaviour of the locogen_ant domain: what its rewards, commands and checks promise.
+"""locogen_suite/locogen_ant.py: what the Ant domain's rewards, commands and checks promise.
 
 dm_control's SuiteTest (test_dm_control_conformance.py) already checks specs, reward ranges and
 that the same seed gives the same trajectory; this file checks what is particular to the Ant.
 Reference values are computed here from raw mjData and the task docstrings, not from the
-Physics accessors under test.
+Physics accessors under test. The joystick task, the start-state pools, walk's heading turns and
+the batched twins of the step functions have files of their own beside this one
+(test_locogen_ant_*.py).
 """
 
 import copy
-import importlib
+import functools
 import math
-import os
-import types
 
 from dm_control import suite
 from dm_control.rl import control
-from dm_control.utils import rewards as dm_rewards
 from lxml import etree
 import mujoco as mj
 import numpy as np
 import pytest
 
 import locogen_suite
+from agents.envs import vector_env
 from locogen_suite import locogen_ant
-from locogen_suite import rewards
+# Skips where there is no EGL, and fails instead with LOCOGEN_REQUIRE_EGL=1 (as CI sets).
+from tests.helpers import egl  # pylint: disable=unused-import
 
 _DOMAIN = 'locogen_ant'
 _TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto')
-_ALL_TASKS = _TASKS + ('joystick',)  # tests/test_joystick.py has the joystick's own tests.
+_ALL_TASKS = _TASKS + ('joystick',)  # test_locogen_ant_joystick.py has the joystick's own tests.
 _WALK_HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': math.pi, 'walk_pos_y': math.pi / 2,
                   'walk_neg_y': -math.pi / 2}
 _GOAL_GEOMS = ('goal', 'goal_pole')
@@ -339,6 +340,37 @@ def test_rewards_follow_their_docstring_formulas_along_random_rollouts(task_name
 
 
 # ---------------------------------------------------------------------------------------------
+# The fall cost.
+
+def _tipped_over(env):
+  with env.physics.reset_context():
+    env.physics.data.qpos[3:7] = [0, 1, 0, 0]  # Upside down about x.
+
+
+@pytest.mark.parametrize('fall_cost', [0.0, 25.0])
+def test_the_step_that_falls_earns_minus_the_fall_cost(fall_cost):
+  env = suite.load('locogen_ant', 'walk_neg_y', task_kwargs={'fall_cost': fall_cost, 'random': 0})
+  env.reset()
+  _tipped_over(env)
+  step = env.step(np.zeros(8))
+  assert step.last() and step.discount == 0
+  assert step.reward == -fall_cost
+  physics = env.physics
+  batch = env.task.rollout_reward(physics.data.qpos[None], physics.data.qvel[None], None)
+  np.testing.assert_allclose(batch, [-fall_cost])
+  upright = suite.load('locogen_ant', 'walk_neg_y', task_kwargs={'fall_cost': fall_cost,
+                                                                  'random': 0})
+  upright.reset()
+  assert upright.step(np.zeros(8)).reward > 0  # Upright, the reward is the plain one.
+
+
+@pytest.mark.parametrize('fall_cost', [-1.0, float('nan'), 'high'])
+def test_fall_cost_must_be_a_non_negative_number(fall_cost):
+  with pytest.raises(ValueError, match='fall_cost'):
+    suite.load('locogen_ant', 'walk_pos_x', task_kwargs={'fall_cost': fall_cost})
+
+
+# ---------------------------------------------------------------------------------------------
 # The command.
 
 
@@ -615,18 +647,6 @@ def test_goto_success_is_being_within_the_goal_radius(offset, radius, success):
 # Bad input.
 
 
-def test_unknown_domain_lists_the_valid_domains():
-  with pytest.raises(ValueError, match='locogen_ant'):
-    locogen_suite.load('cheetah_ant', 'goto')
-
-
-def test_unknown_task_lists_the_valid_tasks():
-  with pytest.raises(ValueError) as error:
-    locogen_suite.load(_DOMAIN, 'run')
-  for task_name in _TASKS:
-    assert repr(task_name) in str(error.value)
-
-
 def _state(physics):
   data = physics.data
   return [data.time, data.qpos.copy(), data.qvel.copy(), data.ctrl.copy(), data.act.copy(),
@@ -711,6 +731,48 @@ def test_a_huge_but_finite_goal_is_refused_or_rewarded_finitely():
 
 
 # ---------------------------------------------------------------------------------------------
+# Task arguments and actions of the wrong kind (issue 9, item 11).
+
+@pytest.mark.parametrize('task, kwargs, name', [
+    ('walk_pos_x', {'time_limit': float('nan')}, 'time_limit'),
+    ('goto', {'time_limit': 0}, 'time_limit'),
+    ('walk', {'time_limit': -5.0}, 'time_limit'),
+    ('goto', {'time_limit': 'ten'}, 'time_limit'),
+    ('walk', {'target_speed': 'fast'}, 'target_speed'),
+    ('walk', {'heading': '1.5'}, 'heading'),
+    ('walk', {'heading': 1j}, 'heading'),
+    ('goto', {'goal_radius': 'half'}, 'goal_radius'),
+    ('goto', {'goal': ('one', 'two')}, 'goal'),
+    ('goto', {'goal_distance': 'far'}, 'goal_distance'),
+])
+def test_bad_task_arguments_are_refused_naming_them(task, kwargs, name):
+  with pytest.raises(ValueError, match=name):
+    locogen_suite.load('locogen_ant', task, task_kwargs=kwargs)
+
+
+def test_an_infinite_time_limit_means_no_limit():
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x',
+                           task_kwargs={'time_limit': float('inf'), 'random': 0})
+  env.reset()
+  for _ in range(250):  # Past the default 10 s (200 steps).
+    assert not env.step(np.zeros(8)).last() or math.isfinite(env.physics.data.time)
+
+
+def test_complex_actions_are_refused_and_change_nothing():
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  env.reset()
+  qpos = env.physics.data.qpos.copy()
+  with pytest.raises(ValueError, match='real'):
+    env.step(np.full(8, 0.5 + 0.5j))
+  np.testing.assert_array_equal(env.physics.data.qpos, qpos)
+  factory = functools.partial(locogen_suite.load, 'locogen_ant', 'goto')
+  with vector_env.batched(lambda i: factory(), 2) as batch:
+    batch.reset()
+    with pytest.raises(ValueError, match='real'):
+      batch.step(np.full((2, 8), 0.5j))
+
+
+# ---------------------------------------------------------------------------------------------
 # Divergence.
 
 
@@ -773,131 +835,7 @@ def test_after_a_divergence_the_environment_resets_by_itself():
 
 
 # ---------------------------------------------------------------------------------------------
-# Registration with dm_control.suite.
-
-
-def test_dm_control_suite_loads_every_task():
-  for task_name in _TASKS:
-    env = suite.load(_DOMAIN, task_name, task_kwargs={'random': 0})
-    assert isinstance(env.physics, locogen_ant.Physics)
-    env.reset()
-    assert env.step(np.zeros(_NUM_ACTIONS)).reward is not None
-  assert set(suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_ALL_TASKS)
-
-
-def test_reimporting_and_reloading_is_harmless():
-  all_tasks = suite.ALL_TASKS
-  by_domain = dict(suite.TASKS_BY_DOMAIN)
-  import locogen_suite as again  # pylint: disable=g-import-not-at-top,reimported
-  assert again is locogen_suite
-  importlib.reload(locogen_suite)
-  locogen_suite._register_with_dm_control()  # pylint: disable=protected-access
-  assert suite.ALL_TASKS == all_tasks
-  assert len(set(suite.ALL_TASKS)) == len(suite.ALL_TASKS)
-  assert suite.TASKS_BY_DOMAIN == by_domain
-  assert suite._DOMAINS[_DOMAIN] is locogen_ant  # pylint: disable=protected-access
-  suite.load(_DOMAIN, 'goto').reset()
-
-
-def test_registration_refuses_to_replace_another_domain(monkeypatch):
-  impostor = types.ModuleType('someone_else.locogen_ant')
-  monkeypatch.setitem(suite._DOMAINS, _DOMAIN, impostor)  # pylint: disable=protected-access
-  with pytest.raises(ImportError, match='someone_else.locogen_ant'):
-    locogen_suite._register_with_dm_control()  # pylint: disable=protected-access
-  assert suite._DOMAINS[_DOMAIN] is impostor  # pylint: disable=protected-access
-  monkeypatch.undo()
-  assert suite._DOMAINS[_DOMAIN] is locogen_ant  # pylint: disable=protected-access
-  suite.load(_DOMAIN, 'goto').reset()
-
-
-# ---------------------------------------------------------------------------------------------
-# The scalar tolerance equals dm_control's.
-
-_XS = (-np.inf, -12.0, -3.0, -1.0, -0.5, -1e-9, 0.0, 1e-9, 0.25, 0.5, 0.866, 1.0, 1.5, 2.0, 3.7,
-       11.0, np.inf, np.nan)
-_BOUNDS = ((0.0, 0.0), (-1.0, 1.0), (0.5, 0.5), (0.0, np.inf), (-np.inf, 0.0), (-np.inf, np.inf),
-           (1.0, 2.0), (_UPRIGHT_COS, np.inf), (1.5, np.inf))
-_MARGINS = (0.0, 1e-3, 0.5, 1.0, 1 + _UPRIGHT_COS, 1.5, 10.0, np.inf)
-
-
-def _outcome(function, *args):
-  try:
-    with np.errstate(all='ignore'):
-      return function(*args)
-  except ValueError as error:
-    return error
-
-
-@pytest.mark.parametrize('value_at_margin', [0.0, 1e-6, 0.1, 0.5, 0.9, 0.999, 1.0, -0.1])
-@pytest.mark.parametrize('sigmoid', ['gaussian', 'linear', 'hyperbolic', 'long_tail'])
-def test_scalar_tolerance_equals_dm_control(sigmoid, value_at_margin):
-  for x in _XS:
-    for bounds in _BOUNDS:
-      for margin in _MARGINS:
-        _assert_same_tolerance(x, bounds, margin, sigmoid, value_at_margin)
-
-
-@pytest.mark.parametrize('sigmoid, value_at_margin', [('gaussian', 0.1), ('linear', 0.0)])
-def test_scalar_tolerance_equals_dm_control_far_outside(sigmoid, value_at_margin):
-  # dm_control gives 0 however far out x is; (distance * scale) ** 2 must not overflow.
-  for x in (1e155, -1e155, 1e200, -1e300):
-    for bounds in ((0.0, 0.0), (0.0, np.inf), (-np.inf, 0.0)):
-      for margin in (1e-3, 0.5, 1.0):
-        _assert_same_tolerance(x, bounds, margin, sigmoid, value_at_margin)
-
-
-def _assert_same_tolerance(*args):
-  expected = _outcome(dm_rewards.tolerance, *args)
-  actual = _outcome(rewards.tolerance, *args)
-  if isinstance(expected, ValueError):
-    assert isinstance(actual, ValueError), args
-  elif math.isnan(expected):
-    assert math.isnan(actual), args
-  else:
-    # Not bit for bit: numpy's and libm's exp and log may differ in the last place.
-    assert actual == pytest.approx(expected, rel=1e-12, abs=1e-300), args
-    assert isinstance(actual, float), args
-
-
-@pytest.mark.parametrize('sigmoid, value_at_margin', [('gaussian', 0.1), ('linear', 0.0)])
-def test_scalar_tolerance_still_refuses_bad_arguments(sigmoid, value_at_margin):
-  with pytest.raises(ValueError, match='Lower bound'):
-    rewards.tolerance(0.5, bounds=(1.0, 0.0), margin=1.0, sigmoid=sigmoid,
-                      value_at_margin=value_at_margin)
-  with pytest.raises(ValueError, match='Lower bound'):
-    rewards.tolerance(0.5, bounds=(1.0, 0.0), sigmoid=sigmoid, value_at_margin=value_at_margin)
-  with pytest.raises(ValueError, match='margin'):
-    rewards.tolerance(0.5, bounds=(0.0, 0.0), margin=-1.0, sigmoid=sigmoid,
-                      value_at_margin=value_at_margin)
-  with pytest.raises(ValueError, match='Unknown sigmoid'):
-    rewards.tolerance(0.5, bounds=(0.0, 0.0), margin=1.0, sigmoid='gausian')
-
-
-# ---------------------------------------------------------------------------------------------
 # Rendering through EGL.
-
-_EGL_PACKAGES = 'libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0'
-
-
-@pytest.fixture(scope='module')
-def egl():
-  """Skips (or fails, with LOCOGEN_REQUIRE_EGL=1) when no EGL context can be made."""
-  from dm_control import _render  # pylint: disable=g-import-not-at-top
-  reason = None
-  if _render.BACKEND != 'egl':
-    reason = (f'rendering is not through EGL (MUJOCO_GL={os.environ.get("MUJOCO_GL")!r}; '
-              f'conftest.py turns it off when libEGL is missing); on Debian or Ubuntu, '
-              f'apt-get install {_EGL_PACKAGES}')
-  else:
-    try:
-      _render.Renderer(max_width=64, max_height=64).free()
-    except Exception as error:  # pylint: disable=broad-except
-      reason = (f'no EGL context ({error!r}); on Debian or Ubuntu, apt-get install '
-                f'{_EGL_PACKAGES}')
-  if reason is not None:
-    if os.environ.get('LOCOGEN_REQUIRE_EGL') == '1':
-      pytest.fail(reason)
-    pytest.skip(reason)
 
 
 def _target_pixels(image):

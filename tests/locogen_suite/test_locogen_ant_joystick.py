@@ -1,4 +1,8 @@
-"""The joystick task (a velocity command that changes mid-episode), and what drives goto with it."""
+"""locogen_suite/locogen_ant.py's joystick task: a velocity command that changes mid-episode.
+
+What drives goto with it is tested beside its own modules: policies.GoalVelocity in
+tests/agents/policies/test_wrappers.py, command_to_goto in tests/agents/test_command_to_goto.py.
+"""
 
 import math
 
@@ -7,12 +11,6 @@ import numpy as np
 import pytest
 
 import locogen_suite
-from agents.utils import checkpointing
-from agents import command_to_goto
-from agents import networks
-from agents import policies
-from agents.comparison import protocols
-from locogen_suite import locogen_ant
 
 _TOP = 3.0
 
@@ -167,115 +165,3 @@ def test_set_command_refuses_bad_velocities():
 def test_an_infinite_change_interval_keeps_the_first_command():
   commands = _commands(_env(seed=5, change_interval=float('inf'), time_limit=1000), 400)
   assert len(np.unique(commands, axis=0)) == 1
-
-
-def test_its_policies_see_the_tilt_not_the_yaw():
-  from agents.envs import environments  # pylint: disable=g-import-not-at-top
-  facts = environments.task_facts('locogen_ant', 'joystick')
-  keys = environments.observation_keys(facts, _env().observation_spec())
-  assert 'torso_gravity' in keys and 'torso_orientation' not in keys and 'command' in keys
-
-
-# ---------------------------------------------------------------------------------------------
-# Driving goto with a velocity command.
-
-
-class _Recorder:
-  """A PolicyFunction stand-in that records the commands it is given."""
-  metadata = {}
-  action_size = 8
-
-  def __init__(self):
-    self.commands = []
-
-  def actions(self, observation):
-    self.commands.append(np.array(observation['command']))
-    return np.zeros(8)
-
-
-def _time_step(command):
-  from dm_env import restart  # pylint: disable=g-import-not-at-top
-  return restart({'command': np.array(command, np.float64)})
-
-
-def test_goal_velocity_is_full_speed_far_slower_near_and_zero_at_the_goal():
-  recorder = _Recorder()
-  policy = policies.GoalVelocity(recorder, radius=0.5, slow_distance=2.0)
-  for goal in [(6.0, 0.0), (0.0, -2.0), (1.0, 0.0), (0.3, 0.3), (0.0, 0.0)]:
-    policy(_time_step(goal))
-  far, edge, near, inside, at = recorder.commands
-  np.testing.assert_allclose(far, (1.0, 0.0))
-  np.testing.assert_allclose(edge, (0.0, -1.0))
-  np.testing.assert_allclose(near, (0.5, 0.0))
-  np.testing.assert_array_equal(inside, (0.0, 0.0))
-  np.testing.assert_array_equal(at, (0.0, 0.0))
-
-
-def _joystick_policy_file(path, task='joystick'):
-  env = _env()
-  from agents.envs import environments  # pylint: disable=g-import-not-at-top
-  keys = environments.observation_keys(environments.task_facts('locogen_ant', 'joystick'),
-                                       env.observation_spec())
-  config = networks.NetworkConfig(obs_keys=keys,
-                                  obs_dim=networks.observation_size(env.observation_spec(), keys),
-                                  action_dim=8, hidden=(8,), activation='tanh')
-  policies.save_policy(path, networks.GaussianPolicy(config), metadata={'task': task})
-
-
-def test_command_to_goto_writes_a_goal_velocity_controller(tmp_path):
-  source, out = tmp_path / 'joystick.pt', tmp_path / 'goto.pt'
-  _joystick_policy_file(source)
-  command_to_goto.write(source, out, slow_distance=1.5)
-  policy = policies.load_policy(out)
-  assert isinstance(policy, policies.GoalVelocity)
-  assert (policy.radius, policy.slow_distance) == (locogen_suite.GOAL_RADIUS, 1.5)
-  assert isinstance(policies.load_policy(source), policies.PolicyFunction)  # Unchanged.
-  goto = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
-  time_step = goto.reset()
-  assert goto.action_spec().shape == policy(time_step).shape
-
-
-def test_command_to_goto_refuses_what_is_not_a_joystick_policy(tmp_path):
-  walk = tmp_path / 'walk.pt'
-  _joystick_policy_file(walk, task='walk')
-  with pytest.raises(checkpointing.CheckpointError, match='needs a policy of the joystick task'):
-    command_to_goto.write(walk, tmp_path / 'out.pt')
-  with pytest.raises(checkpointing.CheckpointError, match='already runs through'):
-    command_to_goto.write('walk_flat', tmp_path / 'out.pt')
-  with pytest.raises(ValueError, match='slow_distance must be a positive number'):
-    command_to_goto.write(walk, tmp_path / 'out.pt', slow_distance=0)
-
-
-# ---------------------------------------------------------------------------------------------
-# The turn and stand rows of compare.
-
-
-def test_turn_and_stand_rows_cover_every_heading_and_turn():
-  turn = protocols.episodes_of('turn', 100, 0, 0.05)
-  assert len(turn) == 24 * 6 and len({label for _, _, label in turn}) == 144
-  stand = protocols.episodes_of('stand', 100, 0, 0.05)
-  assert len(stand) == 120 and len({label for _, _, label in stand}) == 24
-
-
-def test_change_metrics_measure_recovery_and_stopping():
-  dt = 0.05
-  turn = protocols.get('turn')
-  t = np.arange(121) * dt
-  # 2 m/s along +x for 3 s, then 2 m/s along +y at once: recovered by the first full window.
-  path = np.where(t[:, None] <= 3.0, np.stack([2 * t, 0 * t], 1),
-                  np.stack([6 + 0 * t, 2 * (t - 3)], 1))
-  metrics = protocols.change_metrics(path, turn, (0.0, math.pi / 2), dt)
-  assert metrics['speed_before'] == pytest.approx(2.0)
-  assert metrics['recovery_time'] == pytest.approx(0.5)
-  # Never turning: never recovered.
-  straight = np.stack([2 * t, 0 * t], 1)
-  assert protocols.change_metrics(straight, turn, (0.0, math.pi / 2), dt)['recovery_time'] is None
-  stand = protocols.get('stand')
-  t = np.arange(141) * dt
-  # Slowing linearly from 2 m/s to rest over 1 s after the change at 3 s, then still.
-  x = np.where(t <= 3, 2 * t, np.where(t <= 4, 6 + 2 * (t - 3) - (t - 3) ** 2, 7.0))
-  metrics = protocols.change_metrics(np.stack([x, 0 * x], 1), stand, 0.0, dt)
-  assert 0.8 <= metrics['stop_time'] <= 1.3
-  assert metrics['final_speed'] == pytest.approx(0.0)
-  walking = np.stack([2 * t, 0 * t], 1)
-  assert protocols.change_metrics(walking, stand, 0.0, dt)['stop_time'] is None

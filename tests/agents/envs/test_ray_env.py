@@ -1,11 +1,12 @@
-"""Environments on Ray actors (issue 13): the batches of local workers, and actors that die.
+"""agents/envs/ray_env.py, environments on Ray actors (issue 13): the batches of local workers, and
+actors that die.
 
 The fake environments below are unpickled in Ray's worker processes, which import this module:
 so it imports torch (through agents.experiments) only inside the tests that train.
 
 The tests share one local Ray of two CPUs, `ray.init(num_cpus=2)`, started once for the module.
 They skip, saying why, where Ray is not installed (`pip install -e '.[distributed]'`); the checks
-of the configuration run without it.
+of the configuration (tests/agents/experiments/test_config.py) run without it.
 """
 
 import csv
@@ -24,8 +25,9 @@ from agents.envs import environments
 from agents.envs import ray_env
 from agents.envs import vector_env
 from tests import fake_envs
+from tests import helpers
 
-_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+_REPO = helpers.REPO
 _FIRST, _MID, _LAST = (int(t) for t in dm_env.StepType)
 
 
@@ -264,37 +266,6 @@ def test_a_training_run_survives_a_killed_actor(ray, tmp_path, monkeypatch, caps
   episodes = _rows(tmp_path / 'episodes.csv', ())
   assert int(episodes[-1]['steps']) <= 256 + 2
   assert len(_rows(tmp_path / 'learner.csv', ())) == 2
-
-
-# ---------------------------------------------------------------------------------------------
-# The configuration, checked before anything is built.
-
-@pytest.mark.parametrize('actors, match', [
-    (dict(actors='local', num_actors=2), '--num_actors and --ray_address are for --actors=ray'),
-    (dict(ray_address='auto'), '--num_actors and --ray_address are for --actors=ray'),
-    (dict(actors='ray', num_actors=0), '--num_actors must be at least 1'),
-    (dict(actors='cluster'), "--actors must be 'local' or 'ray'"),
-])
-def test_bad_actor_settings_are_refused(actors, match):
-  experiments = _experiment()
-  with pytest.raises(ValueError, match=match):
-    experiments.check_actors(experiments.TrainConfig(**actors))
-
-
-def test_ray_missing_says_how_to_install(monkeypatch):
-  experiments = _experiment()
-  monkeypatch.setitem(sys.modules, 'ray', None)  # `import ray` raises ImportError.
-  with pytest.raises(ValueError, match=r"needs Ray.*pip install -e '\.\[distributed\]'"):
-    experiments.check_actors(experiments.TrainConfig(actors='ray'))
-
-
-def test_run_py_refuses_num_workers_with_ray():
-  result = subprocess.run(
-      [sys.executable, os.path.join(_REPO, 'agents', 'run.py'), '--actors=ray',
-       '--num_workers=1'], cwd=_REPO, capture_output=True, text=True, timeout=120, check=False)
-  assert result.returncode == 1
-  assert result.stderr.strip().splitlines()[-1] == (
-      'error: --num_workers is for --actors=local; Ray runs take --num_actors.')
 
 
 def test_default_runs_do_not_import_ray():

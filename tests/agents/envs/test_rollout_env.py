@@ -1,4 +1,5 @@
-"""RolloutEnvironment: one MuJoCo batch, the suite environments' time steps."""
+"""agents/envs/rollout_env.py: RolloutEnvironment, one MuJoCo batch, steps the suite environments'
+time steps."""
 
 import functools
 import os
@@ -10,16 +11,13 @@ import pytest
 
 import locogen_suite
 from agents.envs import environments
-from agents import experiments
 from agents.envs import rollout_env
-from agents.experiments import training
 from agents.envs import vector_env
-from locogen_suite import locogen_ant
+from tests import helpers
 
 needs_batch = pytest.mark.skipif(rollout_env.mujoco_batch is None,
                                  reason='this MuJoCo has no mujoco.batch (3.17 or later)')
-_POOL = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
-                     'pretrained', 'start_states.npz')
+_POOL = os.path.join(helpers.PRETRAINED, 'start_states.npz')
 
 
 def _factory(task, **kwargs):
@@ -174,53 +172,23 @@ def test_what_it_cannot_step_is_said(make, info, reason):
     rollout_env.RolloutEnvironment(make, 2, info=info)
 
 
-def test_training_batches_its_own_task_where_it_can(monkeypatch):
-  config = experiments.TrainConfig(task='walk_pos_x', num_envs=2, num_workers=0)
-  expected = (rollout_env.RolloutEnvironment if rollout_env.mujoco_batch is not None else
-              vector_env.BatchedEnvironment)
-  with training.batched_environment(config) as environment:
-    assert type(environment) is expected  # pylint: disable=unidiomatic-typecheck
-  pushes = experiments.TrainConfig(task='joystick', num_envs=2, num_workers=0,
-                                  task_kwargs={'push_speed': 0.5})
-  with training.batched_environment(pushes) as environment:
-    assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
-  # A method's own factory keeps the worker processes.
-  with training.batched_environment(config, _factory('walk_pos_x')) as environment:
-    assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
-  # Without mujoco.batch (MuJoCo before 3.17), the run falls back.
-  monkeypatch.setattr(rollout_env, 'mujoco_batch', None)
-  assert 'no mujoco.batch' in rollout_env.unsupported(_factory('walk')(0))
-  with training.batched_environment(config) as environment:
-    assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
-
-
-@pytest.mark.parametrize('task', ['walk', 'joystick', 'goto'])
-def test_twins_score_each_state_with_its_own_command(task):
-  envs = [locogen_suite.load('locogen_ant', task, task_kwargs={'random': i, 'fall_cost': 1.0}
-                             if task != 'goto' else {'random': i}) for i in range(10)]
-  rng = np.random.default_rng(0)
-  states, expected = [], []
-  for env in envs:
-    env.reset()
-    for _ in range(rng.integers(1, 40)):
-      if env.step(rng.uniform(-1, 1, 8)).last():
-        break
-    physics = env.physics
-    goal = physics.goal_position() if task == 'goto' else np.zeros(2)
-    command = env.task.world_command()
-    states.append((physics.data.qpos.copy(), physics.data.qvel.copy(), goal,
-                   np.zeros(2) if command is None else command))
-    expected.append((env.task.get_reward(physics), env.task.get_observation(physics),
-                     env.task.command_velocity(physics)))
-  qpos, qvel, goal, command = (np.array(x) for x in zip(*states))
-  task = envs[0].task
-  np.testing.assert_allclose(task.rollout_reward(qpos, qvel, None, goal, command),
-                             [e[0] for e in expected], rtol=0, atol=1e-9)
-  observation = task.rollout_observation(qpos, qvel, goal, command)
-  for key in observation:
-    np.testing.assert_allclose(observation[key], [e[1][key] for e in expected], atol=1e-9)
-  np.testing.assert_allclose(np.stack(task.rollout_command_velocity(qpos, qvel, goal, command), -1),
-                             [e[2] for e in expected], rtol=0, atol=1e-9)
-  if isinstance(task, locogen_ant.Joystick):  # Standing and moving commands alike.
-    speeds = np.hypot(*command.T)
-    assert (speeds == 0).any() or len(set(speeds)) > 1
+def test_the_batched_twin_turns_and_scores_as_the_suite_does():
+  make = functools.partial(environments.make_environment, 'locogen_ant', 'walk',
+                           {'change_interval': 0.3}, 0)
+  assert rollout_env.unsupported(make(0), environments.command_velocity) is None
+  batch = rollout_env.RolloutEnvironment(make, 3, info=environments.command_velocity)
+  suite_envs = [make(i) for i in range(3)]
+  batch.reset()
+  last = [env.reset() for env in suite_envs]
+  actions = np.random.RandomState(1).uniform(-1, 1, (250, 3, 8))
+  headings = set()
+  for t in range(250):
+    step = batch.step(actions[t])
+    last = [env.reset() if previous.last() else env.step(actions[t, i])
+            for i, (env, previous) in enumerate(zip(suite_envs, last))]
+    for i, time_step in enumerate(last):
+      np.testing.assert_allclose(step.reward[i], time_step.reward or 0.0, rtol=0, atol=1e-9)
+      np.testing.assert_allclose(step.observation['command'][i],
+                                 time_step.observation['command'], rtol=0, atol=1e-9)
+      headings.add(suite_envs[i].task.heading)
+  assert len(headings) > 3 * 3  # Every episode's drawn heading, and turns from it.

@@ -1,4 +1,5 @@
-"""PPO's learning rate that follows the policy's change (PPOConfig.target_kl)."""
+"""agents/learners/ppo.py: PPO learns the reach task, with a learning rate that follows the
+policy's change (PPOConfig.target_kl)."""
 
 import numpy as np
 import pytest
@@ -7,11 +8,15 @@ import torch
 from agents import actors
 from agents import adders
 from agents import agent as agent_lib
+from agents import core
 from agents import environment_loop
 from agents import networks
+from agents import policies
 from agents.envs import vector_env
 from agents.learners import ppo
 from tests import fake_envs
+from tests.agents.helpers import mean_return as _mean_return
+from tests.agents.helpers import reach_network as _reach_network
 
 
 def _reach_learner(**overrides):
@@ -95,3 +100,32 @@ def test_the_exploration_std_stays_above_its_floor():
 def test_a_negative_std_floor_is_refused():
   with pytest.raises(ValueError, match='min_action_std'):
     _reach_learner(min_action_std=-0.1)
+
+
+def test_ppo_learns_reach_far_beyond_random():
+  torch.manual_seed(0)
+  random_return = _mean_return(lambda ts: np.random.uniform(-1, 1, 1))
+  config = ppo.PPOConfig(rollout_length=32, num_epochs=4, num_minibatches=4,
+                         learning_rate=1e-3, reward_scale=1.0, anneal_learning_rate=False)
+  adder = adders.RolloutAdder(config.rollout_length)
+  learner = ppo.PPOLearner(_reach_network(), adder, config)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+
+  class Agent(core.Actor):
+    select_action, observe_first, observe = (actor.select_action, actor.observe_first,
+                                             actor.observe)
+
+    def update(self, wait=False):
+      if adder.is_full():
+        learner.step()
+        actor.update()
+
+  env = vector_env.batched(fake_envs.make_reach, 8)
+  environment_loop.EnvironmentLoop(env, Agent()).run(num_steps=20_000)
+  learned = policies.PolicyFunction(learner.policy, {})
+  learned_return = _mean_return(learned)
+  print(f'random {random_return:.2f} learned {learned_return:.2f}')
+  # A random policy scores about 9.5 of 20; moving to the target and staying scores about 19.
+  assert random_return < 11
+  assert learned_return > 17, (random_return, learned_return)

@@ -1,4 +1,5 @@
-"""block_alternate_to: Algorithm 1 with the planner as expert, run end to end on a tiny budget."""
+"""agents/methods/block_alternate_to.py: Algorithm 1 with the planner as expert, run end to end on
+a tiny budget."""
 
 import csv
 import os
@@ -9,9 +10,9 @@ import torch
 
 import agents
 import locogen_suite
-from agents.utils import checkpointing
 from agents import experiments
 from agents.methods import block_alternate_to
+from agents.utils import checkpointing
 
 
 def _config(workdir, resume=False, **overrides):
@@ -93,38 +94,3 @@ def test_settings_are_checked():
   with pytest.raises(ValueError, match='prior_cost'):
     block_alternate_to.BlockAlternateTOConfig(prior_cost=-1).validate()
   block_alternate_to.BlockAlternateTOConfig().validate()
-
-
-def _turned(env, yaw):
-  """Turns the Ant (pose and world-frame velocity) by `yaw` about the world's z axis."""
-  data = env.physics.data
-  w, x, y, z = data.qpos[3:7]
-  c, s = np.cos(yaw / 2), np.sin(yaw / 2)
-  data.qpos[3:7] = c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w
-  data.qpos[:2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]] @ data.qpos[:2]
-  data.qvel[:2] = [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]] @ data.qvel[:2]
-  env.physics.forward()
-
-
-def test_yaw_invariant_inputs_are_the_same_along_every_heading():
-  from agents.envs import observations  # pylint: disable=g-import-not-at-top
-  keys = ('joint_angles', 'joint_velocities', 'torso_height', 'torso_gravity', 'torso_velocity',
-          'torso_angular_velocity', 'command')
-  rng = np.random.default_rng(0)
-  env = locogen_suite.load('locogen_ant', 'walk', task_kwargs={'heading': 0.3, 'random': 0})
-  timestep = env.reset()
-  for _ in range(10):
-    timestep = env.step(rng.uniform(-1, 1, 8))
-  before = observations.flatten(timestep.observation, keys)
-  state = env.physics.get_state().copy()
-  turned = locogen_suite.load('locogen_ant', 'walk', task_kwargs={'heading': 0.3 + 1.1,
-                                                                  'random': 0})
-  turned.reset()
-  turned.physics.set_state(state)
-  _turned(turned, 1.1)
-  after = observations.flatten(turned.task.get_observation(turned.physics), keys)
-  np.testing.assert_allclose(after, before, atol=1e-5)
-  # The whole orientation does tell the two apart.
-  assert not np.allclose(timestep.observation['torso_orientation'],
-                         turned.task.get_observation(turned.physics)['torso_orientation'])
-  assert observations.size(env.observation_spec(), keys) == len(before)

@@ -1,4 +1,5 @@
-"""distill: DAgger over the planner, run end to end with a tiny planner and budget."""
+"""agents/methods/distill.py: DAgger over the planner, run end to end with a tiny planner and
+budget."""
 
 import json
 import os
@@ -10,8 +11,9 @@ import numpy as np
 import agents
 import locogen_suite
 from agents.utils import checkpointing
+from tests import helpers
 
-_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+_REPO = helpers.REPO
 _TINY = ['--task=goto', '--agent=distill', '--network=16,16', '--eval_episodes=0']
 _SETTINGS = 'labels_per_iteration=40,num_samples=8,horizon=0.3,eval_episodes=1,regression_epochs=2'
 
@@ -47,23 +49,3 @@ def test_distill_labels_regresses_and_resumes_with_its_dataset(tmp_path):
   action = policy(env.reset())
   assert action.shape == (8,) and np.all(np.isfinite(action))
   assert json.loads(json.dumps(policy.metadata))['agent'] == 'distill'
-
-
-class _Echo:
-  """A policy whose action is its 'previous_action' input plus one."""
-
-  metadata = {}
-
-  def __call__(self, time_step):
-    return time_step.observation['previous_action'] + 1.0
-
-
-def test_previous_action_is_fed_back_and_cleared_at_each_episode_start():
-  import dm_env  # pylint: disable=g-import-not-at-top
-  from agents import policies  # pylint: disable=g-import-not-at-top
-  policy = policies.PreviousAction(_Echo(), action_size=2)
-  first, mid = dm_env.restart({}), dm_env.transition(0.0, {})
-  np.testing.assert_array_equal(policy(first), [1, 1])
-  np.testing.assert_array_equal(policy(mid), [2, 2])
-  np.testing.assert_array_equal(policy(mid), [3, 3])
-  np.testing.assert_array_equal(policy(first), [1, 1])  # A new episode starts from zeros.

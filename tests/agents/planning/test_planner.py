@@ -1,91 +1,17 @@
-"""The sampling-based planner: its costs are the tasks' rewards, its rollouts are env.step."""
+"""agents/planning/planner.py, the sampling-based planner: its rollouts are env.step, its costs
+the tasks' rewards (whose batched twins tests/locogen_suite/test_locogen_ant_rollouts.py checks).
+"""
 
-import math
-
+from dm_control import suite
 import mujoco
 import numpy as np
 import pytest
 
 import agents
 import locogen_suite
-from agents.envs import viewer_goal
 from agents.planning import planner as planner_lib
-from locogen_suite import locogen_ant
 
 _FAST = dict(horizon=0.3, num_samples=16, num_knots=3, nthread=2)
-
-
-def _random_states(env, rng, count):
-  """Sets `count` random states (and goals, for goto) on env.physics; yields after each."""
-  physics = env.physics
-  model, data = physics.model.ptr, physics.data.ptr
-  for _ in range(count):
-    data.qpos[:3] = rng.uniform(-5, 5, 3)
-    data.qpos[3:] = rng.normal(size=model.nq - 3)  # Unnormalised quaternions too.
-    data.qvel[:] = rng.normal(scale=2.0, size=model.nv)
-    if env.task.COMMAND == 'goal':
-      physics.set_goal_position(rng.uniform(-6, 6, 2))
-    mujoco.mj_forward(model, data)
-    yield physics
-
-
-@pytest.mark.parametrize('task,kwargs', [
-    ('walk', {'heading': 0.0}), ('walk', {'heading': math.pi / 2}),
-    ('walk', {'heading': 2.3, 'target_speed': 2.0}), ('walk_neg_x', {}), ('goto', {}),
-    ('goto', {'goal_radius': 1.5})])
-def test_rollout_reward_equals_get_reward(task, kwargs):
-  env = locogen_suite.load('locogen_ant', task, task_kwargs=dict(kwargs, random=0))
-  env.reset()
-  rng = np.random.default_rng(1)
-  qpos, qvel, sensordata, goals, expected, fallen = [], [], [], [], [], []
-  for physics in _random_states(env, rng, 300):
-    qpos.append(physics.data.qpos.copy())
-    qvel.append(physics.data.qvel.copy())
-    sensordata.append(physics.data.sensordata.copy())
-    goals.append(physics.goal_position() if env.task.COMMAND == 'goal' else None)
-    expected.append(env.task.get_reward(physics))
-    fallen.append(physics.has_fallen())
-  goal = np.array(goals) if env.task.COMMAND == 'goal' else None
-  # Batched over two leading dimensions, as a planner's [samples, steps] are.
-  actual = env.task.rollout_reward(np.reshape(qpos, (30, 10, -1)), np.reshape(qvel, (30, 10, -1)),
-                                   np.reshape(sensordata, (30, 10, -1)),
-                                   None if goal is None else goal.reshape(30, 10, 2))
-  np.testing.assert_allclose(actual.ravel(), expected, rtol=0, atol=1e-6)
-  assert 0 < np.ptp(expected)  # The states span a range of rewards.
-  np.testing.assert_array_equal(locogen_ant.rollout_fallen(np.array(qpos)), fallen)
-  assert 0 < np.mean(fallen) < 1
-
-
-@pytest.mark.parametrize('task,kwargs', [
-    ('walk', {'heading': 0.7}), ('walk_neg_y', {}), ('goto', {})])
-def test_rollout_observation_equals_get_observation(task, kwargs):
-  env = locogen_suite.load('locogen_ant', task, task_kwargs=dict(kwargs, random=0))
-  env.reset()
-  rng = np.random.default_rng(2)
-  qpos, qvel, goals, expected = [], [], [], []
-  for physics in _random_states(env, rng, 60):
-    qpos.append(physics.data.qpos.copy())
-    qvel.append(physics.data.qvel.copy())
-    goals.append(physics.goal_position() if env.task.COMMAND == 'goal' else None)
-    expected.append(env.task.get_observation(physics))
-  goal = np.reshape(goals, (6, 10, 2)) if env.task.COMMAND == 'goal' else None
-  actual = env.task.rollout_observation(np.reshape(qpos, (6, 10, -1)),
-                                        np.reshape(qvel, (6, 10, -1)), goal)
-  assert list(actual) == list(expected[0])
-  for key in actual:
-    np.testing.assert_allclose(actual[key].reshape(60, -1), [e[key] for e in expected],
-                               rtol=0, atol=1e-9, err_msg=key)
-
-
-def test_batch_tolerance_equals_scalar():
-  from locogen_suite import rewards  # pylint: disable=g-import-not-at-top
-  x = np.linspace(-4, 4, 161)
-  for kwargs in [dict(bounds=(0, 0.5), margin=2.0, sigmoid='gaussian', value_at_margin=0.1),
-                 dict(bounds=(1.5, float('inf')), margin=1.5, sigmoid='linear', value_at_margin=0),
-                 dict(bounds=(-1, 1), margin=0.0),
-                 dict(bounds=(0, 0), margin=1.0, sigmoid='quadratic', value_at_margin=0.3)]:
-    tolerance = rewards.make_tolerance(**kwargs)
-    np.testing.assert_allclose(tolerance.batch(x), [tolerance(v) for v in x], rtol=0, atol=1e-12)
 
 
 def test_rollouts_reproduce_env_step_exactly():
@@ -293,42 +219,11 @@ def test_options():
   assert planner_lib.make_config('responsive', num_samples=8).replan_every == 1
 
 
-@pytest.mark.filterwarnings('ignore:.*DISPLAY')  # dm_control.viewer imports GLFW; no window here.
-def test_viewer_keeps_the_dragged_goal_on_the_floor():
-  from dm_control.viewer import runtime  # pylint: disable=g-import-not-at-top
-  env = locogen_suite.load('locogen_ant', 'goto',
-                           task_kwargs={'random': 0, 'time_limit': float('inf')})
-  seen = []
-
-  def policy(time_step):
-    seen.append(env.physics.data.mocap_pos[0].copy())
-    return np.zeros(8)
-  viewer_runtime = runtime.Runtime(env, viewer_goal.keep_goal_on_floor(env, policy))
-  viewer_runtime.tick(0.0, False)  # Starts the episode.
-  data = env.physics.data
-  height, orientation = data.mocap_pos[0, 2], data.mocap_quat[0].copy()
-  for _ in range(3):  # As a Ctrl+right-drag (up and off the floor) and a rotation would leave it.
-    data.mocap_pos[0] = [2.0, -1.0, 0.7]
-    data.mocap_quat[0] = [0.5, 0.5, 0.5, 0.5]
-    viewer_runtime.single_step()
-  np.testing.assert_array_equal(seen[-1], [2.0, -1.0, height])
-  np.testing.assert_array_equal(data.mocap_quat[0], orientation)
-  np.testing.assert_array_equal(env.physics.goal_position(), [2.0, -1.0])
-  assert viewer_runtime.state == runtime.State.RUNNING  # No time limit.
-
-
-
-def test_compare_runs_the_planner_as_a_controller_with_no_file():
-  from agents.comparison import controllers  # pylint: disable=g-import-not-at-top
-  from agents.comparison import runner  # pylint: disable=g-import-not-at-top
-  tiny = 'num_samples=8,horizon=0.3,num_knots=3'
-  controller = controllers.PlannerController(tiny, nthread=1)
-  assert controller.config()['num_samples'] == 8 and controller.config()['nthread'] == 1
-  # Reused results are keyed on the options (and the planner's source).
-  assert controller.digest != controllers.PlannerController('num_samples=16').digest
-  assert controller.digest == controllers.PlannerController(tiny, nthread=1).digest
-  with pytest.raises(ValueError, match='horizon'):
-    controllers.PlannerController('horizon=-1').load()
-  metrics, records = runner.run_row(controller, 'train', 1, 0)
-  assert metrics['episodes'] == 1 and len(records) == 1 and 'success_rate' in metrics
-  assert runner.runtime_cost(controller, calls=40) > 0
+def test_the_planner_refuses_an_environment_that_is_not_a_locogen_task():
+  with pytest.raises(ValueError, match=r'locogen task.*rollout_reward.*cartpole\.Balance'):
+    agents.mpc_policy(suite.load('cartpole', 'swingup', task_kwargs={'random': 0}))
+  with pytest.raises(ValueError, match='dm_control environment'):
+    agents.mpc_policy(object())
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  with agents.mpc_policy(env, num_samples=8, nthread=0) as policy:  # A locogen task still plans.
+    assert policy(env.reset()).shape == (8,)

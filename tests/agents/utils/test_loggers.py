@@ -1,23 +1,11 @@
-"""Loggers and counters."""
+"""agents/utils/loggers.py: CSV logs and their trimming on resume, the progress bar, the
+dispatcher."""
 
 import csv
 import io
 import os
 
-from agents.utils import counting
 from agents.utils import loggers
-
-
-def test_counter_adds_into_its_parent_under_a_prefix():
-  parent = counting.Counter()
-  child = counting.Counter(parent, prefix='actor_')
-  child.increment(steps=3)
-  child.increment(steps=2, episodes=1)
-  assert child.get_counts() == {'steps': 5, 'episodes': 1}
-  assert parent.get_counts() == {'actor_steps': 5, 'actor_episodes': 1}
-  restored = counting.Counter()
-  restored.restore(child.save())
-  assert restored.get_counts() == child.get_counts()
 
 
 def test_csv_logger_appends_across_restarts_with_one_header(tmp_path):
@@ -68,3 +56,46 @@ def test_dispatcher_writes_to_every_logger_and_skips_missing_ones():
   a, b = Memory(), Memory()
   loggers.Dispatcher(a, None, b).write({'x': 1})
   assert a.rows == b.rows == [{'x': 1}]
+
+
+def _rows(path):
+  with open(path, newline='') as f:
+    return list(csv.DictReader(f))
+
+
+def test_resume_drops_log_rows_past_the_checkpoint_and_a_torn_line(tmp_path):
+  path = str(tmp_path / 'episodes.csv')
+  with open(path, 'w') as f:
+    f.write('episode_return,steps\n1.0,100\n2.0,200\n3.0,300\n4.0,40')  # Torn last line.
+  assert loggers.trim_csv(path, 200) == 2
+  assert [row['steps'] for row in _rows(path)] == ['100', '200']
+  assert loggers.trim_csv(path, None) == 2 and not os.path.exists(path)  # A fresh start.
+
+
+def test_a_log_within_the_limits_is_trimmed_row_by_row(tmp_path):
+  path = str(tmp_path / 'log.csv')
+  with open(path, 'w', newline='') as f:
+    f.write('steps,note\r\n1,"two\nlines"\r\n2,b\r\n3,c\r\n4,tor')
+  assert loggers.trim_csv(path, 2) == 2
+  assert open(path, newline='').read() == 'steps,note\r\n1,"two\nlines"\r\n2,b\r\n'
+  assert loggers.trim_csv(path, 5) == 0
+
+
+def test_progress_bar_eta_comes_from_the_current_rate(monkeypatch):
+  clock = [1000.0]
+  monkeypatch.setattr(loggers.time, 'time', lambda: clock[0])
+  stream = io.StringIO()
+  # Resumed at 500k of 1M steps after a slow start; then 1,000 steps/s.
+  bar = loggers.ProgressBar(1_000_000, initial_steps=500_000, stream=stream, interval=0.0)
+  bar.restore({'episode_return': 400.0})
+  clock[0] += 300.0  # Start-up (workers, loading) before the first episode ends.
+  for i in range(1, 31):
+    clock[0] += 1.0
+    bar.write({'steps': 500_000 + 1000 * i, 'episode_return': 10.0})
+  line = stream.getvalue().strip().splitlines()[-1]
+  assert 'ETA 8 min' in line, line  # 470k steps left at 1k steps/s, not 999 min.
+  assert 'return 2' in line and float(line.split('return ')[1].split()[0]) > 200  # Not 10.
+  bar.write({'steps': 1_000_100})  # Past the end: never "-0 min".
+  bar.close()
+  assert 'ETA 0 s' in stream.getvalue().strip().splitlines()[-1]
+  assert '-' not in ''.join(l.split('ETA')[1] for l in stream.getvalue().splitlines())

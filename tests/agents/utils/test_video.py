@@ -1,4 +1,5 @@
-"""Headless video: agents.video.Recorder, and evaluate.py's --video, --camera and --size."""
+"""agents/utils/video.py, headless video: the Recorder, and evaluate.py's --video, --camera and
+--size."""
 
 import json
 import os
@@ -12,11 +13,9 @@ import locogen_suite
 from agents import episode
 from agents.utils import video
 # Skips where there is no EGL, and fails instead with LOCOGEN_REQUIRE_EGL=1 (as CI sets).
-from tests.test_locogen_ant import egl  # pylint: disable=unused-import
+from tests.helpers import egl  # pylint: disable=unused-import
 
 imageio = pytest.importorskip('imageio.v2')
-
-_REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _frames(path):
@@ -156,3 +155,18 @@ def test_evaluate_cli_records_with_camera_and_size_and_prints_the_table(egl, tmp
                         '--size=640'], cwd=tmp_path, capture_output=True, text=True, timeout=240,
                        check=False)
   assert bad.returncode != 0 and 'WIDTHxHEIGHT' in bad.stderr and 'Traceback' not in bad.stderr
+
+
+def test_video_and_atomic_text(tmp_path):
+  pytest.importorskip('imageio')
+  from agents import episode  # pylint: disable=g-import-not-at-top
+  from agents.utils import files  # pylint: disable=g-import-not-at-top
+  if os.environ.get('MUJOCO_GL') == 'disable':
+    pytest.skip('rendering is off (no libEGL)')
+  path = str(tmp_path / 'episode.gif')
+  episode.evaluate(lambda ts: np.zeros(8), 'goto', {'time_limit': 0.5}, episodes=1, video=path)
+  assert os.path.getsize(path) > 1000
+  files.write_text(str(tmp_path / 'a.json'), '{}')
+  assert open(tmp_path / 'a.json').read() == '{}'
+  assert oct(os.stat(tmp_path / 'a.json').st_mode & 0o777) != oct(0o600)
+  assert not [f for f in os.listdir(tmp_path) if f.startswith('.tmp')]

@@ -1,0 +1,68 @@
+"""agents/comparison/protocols.py: compare's rows (their episodes), and the metrics of a change of
+command."""
+
+import math
+
+import numpy as np
+import pytest
+
+import locogen_suite
+from agents.comparison import protocols
+
+
+def test_compare_rows_cover_their_sets_with_enough_episodes():
+  compass = protocols.episodes_of('compass', 100, 0, 0.05)
+  assert len(compass) >= 100 and len({e[2] for e in compass}) == 8
+  headings = protocols.episodes_of('headings', 100, 0, 0.05)
+  assert len(headings) >= 100 and len({e[2] for e in headings}) == 24
+  far = protocols.episodes_of('far', 100, 0, 0.05)
+  assert far[0][0]['goal_distance'] == (8.0, 12.0)
+
+
+def test_heading_error_of_known_paths():
+  assert protocols.heading_error([[0, 0], [1, 1]], np.pi / 4) == pytest.approx(0)
+  assert protocols.heading_error([[0, 0], [-1, 0]], 0.0) == pytest.approx(np.pi)
+  assert protocols.heading_error([[0, 0], [0, -2]], np.pi * 2) == pytest.approx(np.pi / 2)
+
+
+def test_moving_goal_row_jumps_the_goal_twice():
+  [(kwargs, jump, _)] = protocols.episodes_of('moving', 1, 0, 0.05)
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs=dict(kwargs, random=0))
+  env.reset()
+  goals = []
+  for step in range(450):
+    jump(env, step)
+    goals.append(tuple(env.physics.goal_position()))
+  assert len(set(goals)) == 3
+  assert goals[199] != goals[200] and goals[399] != goals[400]
+
+
+def test_turn_and_stand_rows_cover_every_heading_and_turn():
+  turn = protocols.episodes_of('turn', 100, 0, 0.05)
+  assert len(turn) == 24 * 6 and len({label for _, _, label in turn}) == 144
+  stand = protocols.episodes_of('stand', 100, 0, 0.05)
+  assert len(stand) == 120 and len({label for _, _, label in stand}) == 24
+
+
+def test_change_metrics_measure_recovery_and_stopping():
+  dt = 0.05
+  turn = protocols.get('turn')
+  t = np.arange(121) * dt
+  # 2 m/s along +x for 3 s, then 2 m/s along +y at once: recovered by the first full window.
+  path = np.where(t[:, None] <= 3.0, np.stack([2 * t, 0 * t], 1),
+                  np.stack([6 + 0 * t, 2 * (t - 3)], 1))
+  metrics = protocols.change_metrics(path, turn, (0.0, math.pi / 2), dt)
+  assert metrics['speed_before'] == pytest.approx(2.0)
+  assert metrics['recovery_time'] == pytest.approx(0.5)
+  # Never turning: never recovered.
+  straight = np.stack([2 * t, 0 * t], 1)
+  assert protocols.change_metrics(straight, turn, (0.0, math.pi / 2), dt)['recovery_time'] is None
+  stand = protocols.get('stand')
+  t = np.arange(141) * dt
+  # Slowing linearly from 2 m/s to rest over 1 s after the change at 3 s, then still.
+  x = np.where(t <= 3, 2 * t, np.where(t <= 4, 6 + 2 * (t - 3) - (t - 3) ** 2, 7.0))
+  metrics = protocols.change_metrics(np.stack([x, 0 * x], 1), stand, 0.0, dt)
+  assert 0.8 <= metrics['stop_time'] <= 1.3
+  assert metrics['final_speed'] == pytest.approx(0.0)
+  walking = np.stack([2 * t, 0 * t], 1)
+  assert protocols.change_metrics(walking, stand, 0.0, dt)['stop_time'] is None

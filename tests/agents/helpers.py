@@ -1,0 +1,109 @@
+"""What test files in several folders of tests/agents share (and the start-state tests of
+tests/locogen_suite): small networks and policies, primitive files, a recorded start-state pool.
+
+The two `primitive_files` fixtures keep the name they had in the files they came from: a test file
+imports the one it uses.
+"""
+
+import pytest
+import torch
+
+import locogen_suite
+from agents import networks
+from agents import policies
+from agents import start_states
+from agents.envs import observations
+from agents.methods import takeover
+from agents.policies import primitives
+from tests import fake_envs
+from tests import helpers
+
+RECORDED = ('walk_pos_x', 'walk_neg_y')  # The primitives that pool_file records.
+
+
+# ---------------------------------------------------------------------------------------------
+# The reach task (tests/fake_envs.py).
+
+def reach_network(**kwargs):
+  """The network of a policy for fake_envs.ReachEnv."""
+  return networks.NetworkConfig(obs_keys=('state',), obs_dim=2, action_dim=1, hidden=(32, 32),
+                                **kwargs)
+
+
+def mean_return(policy, episodes=20):
+  """The mean return of `policy` over `episodes` of ReachEnv(seed=123)."""
+  env, total = fake_envs.ReachEnv(seed=123), 0.0
+  for _ in range(episodes):
+    timestep = env.reset()
+    while not timestep.last():
+      timestep = env.step(policy(timestep))
+      total += timestep.reward
+  return total / episodes
+
+
+# ---------------------------------------------------------------------------------------------
+# Ant policies, and primitive files: four networks, or one behind FixedHeading.
+
+def ant_policy(seed, hidden=(16, 16)):
+  """A walk_pos_x PolicyFunction of random weights and normaliser, drawn from `seed`."""
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x')
+  spec = env.observation_spec()
+  keys = tuple(k for k in spec if k != 'command')
+  torch.manual_seed(seed)
+  policy = networks.GaussianPolicy(networks.NetworkConfig(
+      keys, networks.observation_size(spec, keys), 8, hidden=hidden))
+  with torch.no_grad():  # Non-trivial weights and normaliser, so stacking errors would show.
+    for p in policy.mean.parameters():
+      p.normal_(0, 0.5)
+    policy.normalizer.mean.normal_(0, 1)
+    policy.normalizer.var.uniform_(0.5, 2)
+  return policies.PolicyFunction(policy, {})
+
+
+@pytest.fixture(name='primitive_files')
+def primitive_files_of_four_networks(tmp_path):
+  """{task: path} of four primitive files, each a network of its own (ant_policy)."""
+  folder = tmp_path / 'primitives'
+  for i, task in enumerate(primitives.PRIMITIVE_TASKS):
+    policies.save_policy(str(folder / f'{task}.pt'), ant_policy(i).policy, {'task': task})
+  return policies.primitive_paths(str(folder), primitives.PRIMITIVE_TASKS)
+
+
+def fixed_heading_policy(seed=0):
+  """A GaussianPolicy that reads takeover.KEYS, as FixedHeading primitives do."""
+  torch.manual_seed(seed)
+  spec = locogen_suite.load('locogen_ant', 'walk').observation_spec()
+  network = networks.NetworkConfig(obs_keys=takeover.KEYS,
+                                   obs_dim=observations.size(spec, takeover.KEYS), action_dim=8,
+                                   hidden=(16, 16), activation='tanh')
+  policy = networks.GaussianPolicy(network)
+  with torch.no_grad():  # A normaliser that is not the identity, as a trained one.
+    policy.normalizer.mean.normal_()
+    policy.normalizer.var.uniform_(0.5, 2.0)
+  return policy
+
+
+@pytest.fixture(name='primitive_files', scope='module')
+def primitive_files_of_one_network(tmp_path_factory):
+  """{task: path} of the four FixedHeading files of one network (fixed_heading_policy)."""
+  folder = tmp_path_factory.mktemp('primitives')
+  policy = fixed_heading_policy()
+  paths = {}
+  for task, heading in locogen_suite.HEADINGS.items():
+    paths[task] = str(folder / f'{task}.pt')
+    policies.save_fixed_heading(paths[task], policy, heading, {'task': task})
+  return paths
+
+
+# ---------------------------------------------------------------------------------------------
+# A start-state pool.
+
+@pytest.fixture(scope='module')
+def pool_file(tmp_path_factory):
+  """A small pool recorded from two primitives, and the path it was saved to."""
+  paths = policies.primitive_paths(helpers.PRETRAINED, RECORDED)
+  pool = start_states.record(paths, episodes=2, seconds=2.0, per_episode=3, min_speed=1.0,
+                             progress=lambda line: None)
+  path = str(tmp_path_factory.mktemp('pool') / 'pool.npz')
+  start_states.save(path, pool)
+  return path, pool

@@ -1,0 +1,90 @@
+"""agents/utils/checkpointing.py: checkpoints round-trip, are never unpickled, refuse damage,
+and hash their content."""
+
+import hashlib
+import os
+import pickle
+
+import pytest
+import torch
+
+import agents
+import locogen_suite
+from agents import adders
+from agents import networks
+from agents.learners import ppo
+from agents.utils import checkpointing
+
+
+def _learner():
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x')
+  spec = env.observation_spec()
+  keys = tuple(k for k in spec if k != 'command')
+  config = networks.NetworkConfig(obs_keys=keys, obs_dim=networks.observation_size(spec, keys),
+                                  action_dim=8, hidden=(16, 16))
+  return ppo.PPOLearner(config, adders.RolloutAdder(4)), env
+
+
+def test_checkpoint_round_trip(tmp_path):
+  learner, _ = _learner()
+  with torch.no_grad():
+    learner.policy.log_std.fill_(-1.234)
+    learner.policy.normalizer.mean.fill_(0.5)
+  path = str(tmp_path / 'ckpt.pt')
+  checkpointing.save({'learner': learner.save()}, path)
+  restored, _ = _learner()
+  restored.restore(checkpointing.load(path)['learner'])
+  for a, b in zip(learner.save()['policy'].values(), restored.save()['policy'].values()):
+    torch.testing.assert_close(a, b)
+  assert not [f for f in os.listdir(tmp_path) if f.startswith('.tmp')]  # Nothing left behind.
+
+
+def test_corrupt_and_mismatched_checkpoints_are_rejected(tmp_path):
+  learner, _ = _learner()
+  path = str(tmp_path / 'ckpt.pt')
+  checkpointing.save({'learner': learner.save()}, path)
+  data = open(path, 'rb').read()
+  with open(path, 'wb') as f:
+    f.write(data[:len(data) // 2])  # Truncated, as by a crash mid-write without the rename.
+  with pytest.raises(checkpointing.CheckpointError, match='corrupt'):
+    checkpointing.load(path)
+  with open(path, 'wb') as f:
+    f.write(b'not a checkpoint at all')
+  with pytest.raises(checkpointing.CheckpointError):
+    checkpointing.load(path)
+  with pytest.raises(checkpointing.CheckpointError, match='No checkpoint'):
+    checkpointing.load(str(tmp_path / 'missing.pt'))
+  other = ppo.PPOLearner(networks.NetworkConfig(('state',), 2, 1, (8,)), adders.RolloutAdder(4))
+  with pytest.raises(ValueError, match='network'):
+    other.restore(learner.save())
+
+
+class _Exploit:
+  def __reduce__(self):
+    return (os.system, ('touch /tmp/locogen_pwned',))
+
+
+@pytest.mark.filterwarnings('ignore:Detected pickle protocol')
+def test_checkpoints_are_never_unpickled(tmp_path):
+  path = str(tmp_path / 'evil.pt')
+  torch.save({'x': _Exploit()}, path, pickle_protocol=pickle.HIGHEST_PROTOCOL)
+  if os.path.exists('/tmp/locogen_pwned'):
+    os.remove('/tmp/locogen_pwned')
+  with pytest.raises(checkpointing.CheckpointError):
+    checkpointing.load(path)
+  with pytest.raises(checkpointing.CheckpointError):
+    agents.load_policy(path)
+  assert not os.path.exists('/tmp/locogen_pwned')
+
+
+def test_content_hash_is_of_the_content_not_the_archive(tmp_path):
+  state = {'weights': torch.arange(4.0), 'steps': 3, 'nested': [1.5, 'x', None, True]}
+  a, b = str(tmp_path / 'a.pt'), str(tmp_path / 'b' / 'c.pt')
+  checkpointing.save(state, a)
+  checkpointing.save(state, b)
+  assert hashlib.sha256(open(a, 'rb').read()).digest() == hashlib.sha256(
+      open(b, 'rb').read()).digest()  # The archive no longer carries a temporary file's name.
+  assert checkpointing.content_hash(state) != checkpointing.content_hash(
+      dict(state, steps=3.0))  # 3 and 3.0 are different content.
+  with pytest.raises(TypeError, match='Cannot store'):
+    checkpointing.save({'x': object()}, a)
