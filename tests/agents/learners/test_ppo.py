@@ -1,0 +1,131 @@
+"""agents/learners/ppo.py: PPO learns the reach task, with a learning rate that follows the
+policy's change (PPOConfig.target_kl)."""
+
+import numpy as np
+import pytest
+import torch
+
+from agents import actors
+from agents import adders
+from agents import agent as agent_lib
+from agents import core
+from agents import environment_loop
+from agents import networks
+from agents import policies
+from agents.envs import vector_env
+from agents.learners import ppo
+from tests import fake_envs
+from tests.agents.helpers import mean_return as _mean_return
+from tests.agents.helpers import reach_network as _reach_network
+
+
+def _reach_learner(**overrides):
+  config = ppo.PPOConfig(**dict(dict(rollout_length=32, num_epochs=4, num_minibatches=4,
+                                     learning_rate=1e-3, reward_scale=1.0), **overrides))
+  network = networks.NetworkConfig(obs_keys=('state',), obs_dim=2, action_dim=1,
+                                   hidden=(16, 16))
+  adder = adders.RolloutAdder(config.rollout_length)
+  return ppo.PPOLearner(network, adder, config), adder
+
+
+def _learning_rate(learner):
+  return learner.optimizer.param_groups[0]['lr']
+
+
+@pytest.mark.parametrize('approx_kl, factor', [(0.05, 1 / 1.5), (0.021, 1 / 1.5),
+                                               (0.0049, 1.5), (0.0, 1.5), (0.01, 1.0),
+                                               (0.02, 1.0), (0.005, 1.0)])
+def test_the_step_size_moves_by_1_5_outside_half_to_twice_the_target(approx_kl, factor):
+  learner, _ = _reach_learner(target_kl=0.01)
+  before = _learning_rate(learner)
+  learner._adapt_learning_rate(approx_kl)
+  assert _learning_rate(learner) == pytest.approx(before * factor, rel=1e-12)
+
+
+def test_the_step_size_stays_within_its_bounds():
+  learner, _ = _reach_learner(target_kl=0.01)
+  for _ in range(100):
+    learner._adapt_learning_rate(1.0)
+  assert _learning_rate(learner) == pytest.approx(1e-5)
+  for _ in range(100):
+    learner._adapt_learning_rate(0.0)
+  assert _learning_rate(learner) == pytest.approx(1e-2)
+
+
+def test_a_negative_target_is_refused():
+  with pytest.raises(ValueError, match='target_kl'):
+    _reach_learner(target_kl=-0.01)
+
+
+@pytest.mark.parametrize('target_kl', [0.003, 0.03])
+def test_training_holds_the_measured_kl_near_the_target_and_logs_the_rate(target_kl):
+  torch.manual_seed(0)
+  learner, adder = _reach_learner(target_kl=target_kl)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+  logged = []
+  agent = agent_lib.Agent(actor, learner, adder, on_update=logged.append)
+  env = vector_env.batched(fake_envs.make_reach, 8)
+  environment_loop.EnvironmentLoop(env, agent).run(num_steps=8_000)
+  kls = [m['approx_kl'] for m in logged[5:]]
+  # A schedule (the default) would leave the KL wherever the loss takes it; the rule keeps each
+  # update's mean within a few times the target, for targets ten times apart.
+  assert target_kl / 4 < np.median(kls) < 4 * target_kl, kls
+  rates = [m['learning_rate'] for m in logged]
+  assert rates[-1] == _learning_rate(learner)
+  assert len(set(rates)) > 1
+
+
+def _train_reach(num_steps=8_000, **overrides):
+  torch.manual_seed(0)
+  learner, adder = _reach_learner(**overrides)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+  logged = []
+  agent = agent_lib.Agent(actor, learner, adder, on_update=logged.append)
+  env = vector_env.batched(fake_envs.make_reach, 8)
+  environment_loop.EnvironmentLoop(env, agent).run(num_steps=num_steps)
+  return learner, logged
+
+
+def test_the_exploration_std_stays_above_its_floor():
+  free, _ = _train_reach()
+  floored, logged = _train_reach(min_action_std=0.7)
+  # The std starts at 0.61 and the reach task moves it no higher; the floor lifts it to 0.7.
+  assert free.policy.log_std.exp().max() < 0.65
+  assert floored.policy.log_std.exp().min() >= 0.7 * (1 - 1e-6)
+  assert min(m['action_std'] for m in logged) >= 0.7 * (1 - 1e-6)
+
+
+def test_a_negative_std_floor_is_refused():
+  with pytest.raises(ValueError, match='min_action_std'):
+    _reach_learner(min_action_std=-0.1)
+
+
+def test_ppo_learns_reach_far_beyond_random():
+  torch.manual_seed(0)
+  random_return = _mean_return(lambda ts: np.random.uniform(-1, 1, 1))
+  config = ppo.PPOConfig(rollout_length=32, num_epochs=4, num_minibatches=4,
+                         learning_rate=1e-3, reward_scale=1.0, anneal_learning_rate=False)
+  adder = adders.RolloutAdder(config.rollout_length)
+  learner = ppo.PPOLearner(_reach_network(), adder, config)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+
+  class Agent(core.Actor):
+    select_action, observe_first, observe = (actor.select_action, actor.observe_first,
+                                             actor.observe)
+
+    def update(self, wait=False):
+      if adder.is_full():
+        learner.step()
+        actor.update()
+
+  env = vector_env.batched(fake_envs.make_reach, 8)
+  environment_loop.EnvironmentLoop(env, Agent()).run(num_steps=20_000)
+  learned = policies.PolicyFunction(learner.policy, {})
+  learned_return = _mean_return(learned)
+  print(f'random {random_return:.2f} learned {learned_return:.2f}')
+  # A random policy scores about 9.5 of 20; moving to the target and staying scores about 19.
+  assert random_return < 11
+  assert learned_return > 17, (random_return, learned_return)
