@@ -8,7 +8,7 @@ states into observations, rewards, terminations and the info in a few numpy call
 do the same in Python, one environment at a time, across pipes.
 
 Each environment is still the suite environment that `make_environment(index)` builds, so the
-time steps are the suite's on the same seeds and actions (tests/test_rollout_env.py runs both
+time steps are the suite's on the same seeds and actions (tests/agents/envs/test_rollout_env.py runs both
 side by side): its `reset()` starts every episode (the same random draws, start-state pools,
 headings and goals), its task keeps the episode's command and draws the joystick's changes in
 `after_step`, and its random state is what checkpoints save. Between resets its physics is

@@ -8,13 +8,13 @@ imports the one it uses.
 import pytest
 import torch
 
-import locogen_suite
 from agents import networks
 from agents import policies
 from agents import start_states
 from agents.envs import observations
 from agents.methods import takeover
 from agents.policies import primitives
+import locogen_suite
 from tests import fake_envs
 from tests import helpers
 

@@ -2,11 +2,11 @@
 
 import pytest
 
-import locogen_suite
 from agents import command_to_goto
 from agents import networks
 from agents import policies
 from agents.utils import checkpointing
+import locogen_suite
 
 
 def _env(seed=0, **kwargs):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents import episode
+import locogen_suite
 from tests import fake_envs
 
 

@@ -508,6 +508,25 @@ def test_run_fine_tunes_a_primitive_from_the_pool(tmp_path, pool_file):
     assert 'Traceback' not in refused.stderr
 
 
+
+def test_run_trains_with_a_drift_margin_and_refuses_one_off_the_walk_tasks(tmp_path):
+  workdir = tmp_path / 'run'
+  result = subprocess.run(
+      [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_pos_x',
+       '--drift_margin=0.5', '--num_steps=256', '--num_envs=4', '--num_workers=0',
+       '--network=16,16', f'--workdir={workdir}', '--eval_episodes=0'],
+      capture_output=True, text=True, cwd=ROOT, timeout=300)
+  assert result.returncode == 0, result.stderr
+  state = torch_load(workdir / 'checkpoint.pt')
+  assert json.loads(state['run']['task_kwargs'])['drift_margin'] == 0.5
+  for args, message in ((['--task=goto', '--drift_margin=0.5'], 'for the walk tasks'),
+                        (['--drift_margin=0'], 'drift_margin must be a positive speed')):
+    refused = subprocess.run([sys.executable, os.path.join(ROOT, 'agents', 'run.py'), *args,
+                              f'--workdir={tmp_path / "refused"}'], capture_output=True,
+                             text=True, cwd=ROOT, timeout=120)
+    assert refused.returncode != 0 and message in refused.stderr, refused.stderr
+    assert 'Traceback' not in refused.stderr
+
 def torch_load(path):
   from agents.utils import checkpointing  # pylint: disable=g-import-not-at-top
   return checkpointing.load(str(path))

@@ -6,8 +6,8 @@ import sys
 
 import numpy as np
 
-import locogen_suite
 from agents import start_states
+import locogen_suite
 from tests import helpers
 from tests.agents.helpers import RECORDED as _RECORDED
 from tests.agents.helpers import pool_file  # pylint: disable=unused-import

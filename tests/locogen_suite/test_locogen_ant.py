@@ -19,8 +19,8 @@ import mujoco as mj
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents.envs import vector_env
+import locogen_suite
 from locogen_suite import locogen_ant
 # Skips where there is no EGL, and fails instead with LOCOGEN_REQUIRE_EGL=1 (as CI sets).
 from tests.helpers import egl  # pylint: disable=unused-import
@@ -249,6 +249,29 @@ def test_sideways_drift_lowers_the_walk_reward():
   assert all(a > b for a, b in zip(values, values[1:])), values
   assert reward(0.5) == pytest.approx(reward(-0.5))
   assert reward(1.0) == pytest.approx((1 + 4 * 0.1) / 5)  # The drift factor is 0.1 at 1 m/s.
+
+
+@pytest.mark.parametrize('margin', [0.25, 0.5, 2.0])
+def test_the_drift_margin_is_the_sideways_speed_at_which_the_straight_term_is_a_tenth(margin):
+  env = _env('walk_pos_x', drift_margin=margin)
+  env.reset()
+  def reward(drift):
+    _pose(env.physics, velocity=(3.0, drift))
+    return env.task.get_reward(env.physics)
+  assert reward(0.0) == pytest.approx(1.0)
+  assert reward(margin) == pytest.approx((1 + 4 * 0.1) / 5)
+  assert reward(-margin / 2) == pytest.approx((1 + 4 * 0.1 ** 0.25) / 5)  # A gaussian in drift.
+  # The batched twin, which a MuJoCo batch and the planner score with, agrees.
+  physics = env.physics
+  qpos, qvel = physics.data.qpos.copy(), physics.data.qvel.copy()
+  batched = env.task.rollout_reward(qpos[None], qvel[None], physics.data.sensordata[None])
+  assert batched[0] == pytest.approx(env.task.get_reward(physics))
+
+
+@pytest.mark.parametrize('margin', [0, -1.0, float('nan'), float('inf'), 'wide', [0.5, 1.0]])
+def test_a_drift_margin_that_is_not_a_positive_speed_is_refused(margin):
+  with pytest.raises(ValueError, match='drift_margin must be'):
+    _env('walk', drift_margin=margin)
 
 
 def test_walk_reward_falls_with_tilt():

@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents.comparison import protocols
+import locogen_suite
 
 
 def test_compare_rows_cover_their_sets_with_enough_episodes():

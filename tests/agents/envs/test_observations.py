@@ -2,8 +2,8 @@
 
 import numpy as np
 
-import locogen_suite
 from agents.envs import observations
+import locogen_suite
 
 
 def test_world_command_is_the_goal_vector_in_the_world_frame():

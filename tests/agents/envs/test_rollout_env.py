@@ -9,10 +9,10 @@ from dm_control import suite as dm_suite
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents.envs import environments
 from agents.envs import rollout_env
 from agents.envs import vector_env
+import locogen_suite
 from tests import helpers
 
 needs_batch = pytest.mark.skipif(rollout_env.mujoco_batch is None,

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents.envs import viewer_goal
+import locogen_suite
 
 
 @pytest.mark.filterwarnings('ignore:.*DISPLAY')  # dm_control.viewer imports GLFW; no window here.

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents import experiments
 from agents import policies
 from agents.policies import primitives
 from agents.utils import checkpointing
+import locogen_suite
 
 
 @pytest.mark.parametrize('agent, kind, steps_per_update', [

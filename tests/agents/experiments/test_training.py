@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import torch
 
-import locogen_suite
 from agents import experiments
 from agents import networks
 from agents import policies
@@ -20,6 +19,7 @@ from agents.envs import rollout_env
 from agents.envs import vector_env
 from agents.experiments import training
 from agents.utils import checkpointing
+import locogen_suite
 from tests import helpers
 
 

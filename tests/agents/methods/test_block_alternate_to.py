@@ -9,10 +9,10 @@ import pytest
 import torch
 
 import agents
-import locogen_suite
 from agents import experiments
 from agents.methods import block_alternate_to
 from agents.utils import checkpointing
+import locogen_suite
 
 
 def _config(workdir, resume=False, **overrides):

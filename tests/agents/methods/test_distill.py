@@ -9,8 +9,8 @@ import sys
 import numpy as np
 
 import agents
-import locogen_suite
 from agents.utils import checkpointing
+import locogen_suite
 from tests import helpers
 
 _REPO = helpers.REPO

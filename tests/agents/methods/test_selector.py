@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 import torch
 
-import locogen_suite
 from agents import actors
 from agents import adders
 from agents import environment_loop
@@ -19,6 +18,7 @@ from agents.methods import selector
 from agents.methods import selector_environment
 from agents.methods import steer
 from agents.utils import checkpointing
+import locogen_suite
 from tests.agents.helpers import ant_policy as _ant_policy
 from tests.agents.helpers import primitive_files_of_four_networks  # pylint: disable=unused-import
 

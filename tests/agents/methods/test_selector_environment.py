@@ -4,10 +4,10 @@ act_every steps."""
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents import policies
 from agents.methods import selector_environment
 from agents.policies import primitives
+import locogen_suite
 from tests.agents.helpers import primitive_files_of_four_networks  # pylint: disable=unused-import
 
 

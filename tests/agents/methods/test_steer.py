@@ -6,8 +6,8 @@ import dm_env
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents.methods import steer
+import locogen_suite
 
 
 def _observation(yaw, goal_vector_world):

@@ -8,9 +8,9 @@ FixedHeading primitives in tests/agents/policies/test_wrappers.py.
 import pytest
 import torch
 
-import locogen_suite
 from agents import experiments
 from agents.methods import takeover
+import locogen_suite
 
 
 def test_a_run_writes_the_walker_and_four_primitive_files_of_one_network(tmp_path):

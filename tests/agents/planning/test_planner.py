@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import agents
-import locogen_suite
 from agents.planning import planner as planner_lib
+import locogen_suite
 
 _FAST = dict(horizon=0.3, num_samples=16, num_knots=3, nthread=2)
 

@@ -12,13 +12,13 @@ import pytest
 import torch
 
 import agents
-import locogen_suite
 from agents import networks
 from agents import policies
 from agents.methods import selector
 from agents.methods import steer
 from agents.policies import primitives
 from agents.utils import checkpointing
+import locogen_suite
 from tests.agents.helpers import fixed_heading_policy as _policy
 
 
@@ -61,12 +61,12 @@ def test_a_fixed_heading_file_must_say_its_heading_and_read_a_command(tmp_path):
   path = str(tmp_path / 'p.pt')
   policies.save(path, policies.GAUSSIAN, network_config=policy.config.to_dict(),
                 state_dict=policy.state_dict(), metadata={'command': 'fixed_heading'})
-  with pytest.raises(policies.checkpointing.CheckpointError, match='lacks metadata.heading'):
+  with pytest.raises(checkpointing.CheckpointError, match='lacks metadata.heading'):
     policies.load_policy(path)
   policies.save(path, policies.GAUSSIAN, network_config=policy.config.to_dict(),
                 state_dict=policy.state_dict(),
                 metadata={'command': 'fixed_heading', 'heading': float('nan')})
-  with pytest.raises(policies.checkpointing.CheckpointError, match='invalid metadata.heading'):
+  with pytest.raises(checkpointing.CheckpointError, match='invalid metadata.heading'):
     policies.load_policy(path)
 
 

@@ -13,9 +13,9 @@ import pytest
 import torch
 
 import agents
-import locogen_suite
 from agents import policies
 from agents.utils import checkpointing
+import locogen_suite
 from tests import helpers
 
 _REPO = helpers.REPO

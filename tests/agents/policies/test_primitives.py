@@ -4,9 +4,9 @@ function."""
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents import policies
 from agents.policies import primitives
+import locogen_suite
 from tests.agents.helpers import ant_policy as _ant_policy
 from tests.agents.helpers import primitive_files_of_one_network  # pylint: disable=unused-import
 

@@ -7,11 +7,11 @@ import mujoco
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents import networks
 from agents import policies
 from agents.envs import observations
 from agents.methods import takeover
+import locogen_suite
 from locogen_suite import locogen_ant
 from tests.agents.helpers import ant_policy as _ant_policy
 from tests.agents.helpers import primitive_files_of_one_network  # pylint: disable=unused-import

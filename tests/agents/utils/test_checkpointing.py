@@ -9,11 +9,11 @@ import pytest
 import torch
 
 import agents
-import locogen_suite
 from agents import adders
 from agents import networks
 from agents.learners import ppo
 from agents.utils import checkpointing
+import locogen_suite
 
 
 def _learner():

@@ -9,9 +9,9 @@ import sys
 import numpy as np
 import pytest
 
-import locogen_suite
 from agents import episode
 from agents.utils import video
+import locogen_suite
 # Skips where there is no EGL, and fails instead with LOCOGEN_REQUIRE_EGL=1 (as CI sets).
 from tests.helpers import egl  # pylint: disable=unused-import
 

@@ -1,4 +1,4 @@
-"""agents/methods/registry.py: a method added as one module and one line runs through every CLI."""
+"""agents/registry.py: a method added as one module and one line runs through every CLI."""
 
 import json
 import os
@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 
-from agents.methods import registry
+from agents import registry
 from tests import helpers
 
 _REPO = helpers.REPO
