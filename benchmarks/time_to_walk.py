@@ -111,7 +111,9 @@ def evaluate_all(out, cache):
   """{run: [{wall_s, speed, drift, fall_rate, episodes}, ...]} for every run folder in `out`."""
   curves = {}
   for folder in sorted(glob.glob(os.path.join(out, '*_s*'))):
-    snapshots = sorted(p for p in os.listdir(folder) if _SNAPSHOT.match(p))
+    # By wall time: as strings, policy_1026s.pt would come before policy_60s.pt.
+    snapshots = sorted((p for p in os.listdir(folder) if _SNAPSHOT.match(p)),
+                       key=lambda p: int(_SNAPSHOT.match(p).group(1)))
     rows = []
     for number, name in enumerate(snapshots):
       episodes = FLAGS.final_episodes if number == len(snapshots) - 1 else FLAGS.episodes
