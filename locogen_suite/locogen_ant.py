@@ -89,8 +89,8 @@ _GENERATED_HEADER = b"""<!--
   locogen_ant: the model of the locogen_suite domain of that name, written out for loading by
   path. Do not edit: it is generated from ant.xml (the robot) and locogen_arena.xml (floor, light,
   cameras, goal) by locogen_suite.locogen_ant.get_model_and_assets(), which the tasks build their
-  model with. Edit those, then rewrite this file with the command in tests/locogen_suite/test_model_files.py,
-  which checks that it is up to date.
+  model with. Edit those, then rewrite this file with the command in
+  tests/locogen_suite/test_model_files.py, which checks that it is up to date.
 -->
 """
 

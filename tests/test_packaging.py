@@ -48,7 +48,8 @@ distribution = importlib.metadata.distribution('locogen')
 
 # Pretrained controllers by name, from a folder that holds none of them.
 import agents
-from agents.utils import checkpointing, policies
+from agents import policies
+from agents.utils import checkpointing
 policy = agents.load_policy('walk_flat')
 action = policy(env.reset())
 try:
