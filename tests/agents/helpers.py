@@ -1,16 +1,19 @@
 """What test files in several folders of tests/agents share (and the start-state tests of
-tests/locogen_suite): small networks and policies, primitive files, a recorded start-state pool.
+tests/locogen_suite): small networks and policies, primitive files, a recorded start-state pool,
+replay transitions, and the one-thread fixture of the replay and SAC tests.
 
 The two `primitive_files` fixtures keep the name they had in the files they came from: a test file
 imports the one it uses.
 """
 
+import numpy as np
 import pytest
 import torch
 
 from agents import networks
 from agents import policies
 from agents import start_states
+from agents.adders import replay
 from agents.envs import observations
 from agents.methods import takeover
 from agents.policies import primitives
@@ -107,3 +110,23 @@ def pool_file(tmp_path_factory):
   path = str(tmp_path_factory.mktemp('pool') / 'pool.npz')
   start_states.save(path, pool)
   return path, pool
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+  """Tiny networks gain nothing from threads, whose waits grow long when the cores are busy.
+  Autouse in every test module that imports it."""
+  threads = torch.get_num_threads()
+  torch.set_num_threads(1)
+  yield
+  torch.set_num_threads(threads)
+
+
+def transitions(values, observation_size=2, action_size=1):
+  """Replay transitions whose every field holds `values` (one per row), so rows can be told
+  apart."""
+  values = np.asarray(values, np.float32)
+  return replay.Transitions(
+      observation=np.repeat(values[:, None], observation_size, 1),
+      action=np.repeat(values[:, None], action_size, 1), reward=values, discount=values,
+      next_observation=np.repeat(values[:, None], observation_size, 1) + 1)

@@ -2,29 +2,12 @@
 
 import numpy as np
 import pytest
-import torch
 
 from agents.adders import replay
 from agents.envs import vector_env
 from tests import fake_envs
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-  """Tiny networks gain nothing from threads, whose waits grow long when the cores are busy."""
-  threads = torch.get_num_threads()
-  torch.set_num_threads(1)
-  yield
-  torch.set_num_threads(threads)
-
-
-def _transitions(values, observation_size=2, action_size=1):
-  """Transitions whose every field holds `values` (one per row), so rows can be told apart."""
-  values = np.asarray(values, np.float32)
-  return replay.Transitions(
-      observation=np.repeat(values[:, None], observation_size, 1),
-      action=np.repeat(values[:, None], action_size, 1), reward=values, discount=values,
-      next_observation=np.repeat(values[:, None], observation_size, 1) + 1)
+from tests.agents.helpers import one_thread  # pylint: disable=unused-import  (autouse)
+from tests.agents.helpers import transitions as _transitions
 
 
 def _collect(make_environment, num_envs, steps, n_step=1, discount=0.99):
