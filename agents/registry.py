@@ -39,6 +39,7 @@ _MODULES = (
     'agents.methods.block_alternate_to',
     'agents.methods.sac',
     'agents.methods.distill',
+    'agents.methods.distill_seeded',
     'agents.methods.takeover',
 )
 EXTRA_METHODS_VARIABLE = 'LOCOGEN_METHODS'

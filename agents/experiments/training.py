@@ -210,15 +210,13 @@ def initialize_policy(policy, path, log_std=None):
   has shrunk (to about 0.06), too little to find new behaviour, such as recovering from another
   primitive's stride.
   """
-  loaded = policies.load_policy(path)
-  while hasattr(loaded, 'policy') and not isinstance(loaded.policy, torch.nn.Module):
-    loaded = loaded.policy  # Through wrappers such as StopAtGoal.
-  if not isinstance(getattr(loaded, 'policy', None), torch.nn.Module):
+  loaded = policies.network_of(policies.load_policy(path))
+  if loaded is None:
     raise ValueError(f'--init_policy {path} holds no single network to start from.')
-  if loaded.policy.config != policy.config:
-    raise ValueError(f'--init_policy {path} has the network {loaded.policy.config}, not this '
+  if loaded.config != policy.config:
+    raise ValueError(f'--init_policy {path} has the network {loaded.config}, not this '
                      f"run's {policy.config}; match --network and the task's observations.")
-  policy.load_state_dict(loaded.policy.state_dict())
+  policy.load_state_dict(loaded.state_dict())
   if log_std is not None:
     if not isinstance(getattr(policy, 'log_std', None), torch.nn.Parameter):
       raise ValueError('--init_log_std is for policies with a learned log-std (ppo, reinforce, '

@@ -16,6 +16,12 @@ share of the steps, so the labels also cover the states its own mistakes lead to
 pi sees the torso's tilt but not its yaw (`yaw_invariant`): the four headings then teach it one
 skill, walking along the egocentric command, rather than four, so that it can interpolate.
 
+With `labels='seeded'` (the recipe 'seeded'), each expert is instead the planner seeded by pi
+(agents/planning/labels.py): every label is planned afresh from the state, as MPPI's improvement of
+pi's own closed-loop plan along the primitive's heading, so it is a function of the state and pi
+rather than of a plan in progress; the coupling is then in the seeding, and `prior_cost` is not
+used. pi may start from a walker (--init_policy); its observation normaliser is then kept.
+
 After each cycle pi runs alone, on the eight compass headings (the four primitives' and the four
 between them) and on goto through `policies.StopAtGoal`. block_alternate_to.csv holds regression
 loss, speed and heading error at and between the primitive headings, and goto success, against
@@ -25,6 +31,7 @@ each primitive's labelling, so a kill loses at most one phase, and --resume goes
 
 import dataclasses
 import math
+import os
 import time
 
 import numpy as np
@@ -38,6 +45,7 @@ from agents.envs import observations
 from agents.experiments import config as experiment_config
 from agents.experiments import training
 from agents.learners import regression
+from agents.planning import labels as labels_lib
 from agents.planning import planner as planner_lib
 from agents.policies import primitives
 from agents.utils import checkpointing
@@ -51,6 +59,17 @@ PRESET = {}
 POLICY_KINDS = {}
 CONTROLLERS = {'block_alternate_to': 'goto_block_alternate_to.pt'}
 LOG = 'block_alternate_to'
+FINE_TUNES = True
+LABELS = ('warm', 'seeded')
+_PRETRAINED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                           'pretrained')
+# Seeded labels from the pretrained takeover walker (which sees the command and the torso's
+# tilt, as pi does): the labels' measured settings (agents/planning/labels.py), a fine-tuning's
+# step size, and three cycles.
+RECIPES = {'seeded': {'init_policy': os.path.join(_PRETRAINED, 'walk_takeover.pt'),
+                      'learner': dict(labels='seeded', noise=0.3, temperature=0.3,
+                                      prior_cost=0.0, num_cycles=3, regression_epochs=10,
+                                      regression_learning_rate=3e-4)}}
 # The primitives' four headings and the four between them (compare.py's compass).
 _EVAL_HEADINGS = tuple(np.radians(np.arange(0, 360, 45)))
 _FIT_COLUMNS = ('regression_loss', 'heading_falls', 'speed_at', 'error_deg_at', 'speed_between',
@@ -77,10 +96,13 @@ class BlockAlternateTOConfig:
   noise: float = 0.6
   planner_method: str = 'sampling'
   temperature: float = 0.02
+  # 'warm': the planner's own plans (warm-started from the last); 'seeded': planned afresh from
+  # each state around pi's plan (see the module docstring).
+  labels: str = 'warm'
   regression_epochs: int = 30
   regression_batch_size: int = 256
   regression_learning_rate: float = 1e-3
-  general_hidden: tuple = (128, 128)
+  general_hidden: tuple = (128, 128)  # Without --init_policy.
   eval_seconds: float = 5.0  # Per heading.
   eval_goto_episodes: int = 10
 
@@ -92,6 +114,8 @@ class BlockAlternateTOConfig:
     if not 0 <= self.student_probability <= 1:
       raise ValueError('student_probability must be in [0, 1], got '
                        f'{self.student_probability!r}.')
+    if self.labels not in LABELS:
+      raise ValueError(f'labels must be one of {LABELS}, got {self.labels!r}.')
     if self.eval_seconds <= 0 or self.eval_goto_episodes < 0:
       raise ValueError('eval_seconds must be positive and eval_goto_episodes non-negative.')
 
@@ -155,9 +179,15 @@ def train(config, run, progress=True):
   general = networks.GaussianPolicy(networks.NetworkConfig(
       obs_keys=keys, obs_dim=networks.observation_size(spec, keys), action_dim=action_size,
       hidden=tuple(settings.general_hidden), activation='tanh')).eval()
+  start = None
+  if config.init_policy:
+    start = _start_network(config.init_policy, keys)
+    general = networks.GaussianPolicy(start.config).eval()
+    general.load_state_dict(start.state_dict())
   acting = policies.PolicyFunction(general, {})
   phases = [(cycle, task) for cycle in range(settings.num_cycles) for task in tasks]
   description = {'agent': NAME, 'domain': config.domain, 'tasks': tasks,
+                 'init_policy': policies.sha256(config.init_policy) if start else None,
                  'settings': {k: list(v) if isinstance(v, tuple) else v
                               for k, v in dataclasses.asdict(settings).items()}}
   data = {task: ([], []) for task in tasks}
@@ -194,12 +224,19 @@ def train(config, run, progress=True):
       # one: nothing random outlives a phase.
       random = np.random.RandomState([config.seed, index])
       env = locogen_suite.load(config.domain, task, task_kwargs={'random': random})
-      expert = planner_lib.mpc_policy(
-          env, num_samples=settings.num_samples, horizon=settings.horizon,
-          noise=settings.noise, method=settings.planner_method,
-          temperature=settings.temperature, replan_every=1, prior_cost=prior_cost,
-          prior=acting.actions if prior_cost else None, seed=config.seed + index,
-          proposal=acting.actions if cycle and settings.propose else None)
+      if settings.labels == 'seeded':
+        prior_cost = 0.0
+        expert = labels_lib.SeededPlanner(env, acting.actions, labels_lib.LabelConfig(
+            num_samples=settings.num_samples, noise=settings.noise,
+            temperature=settings.temperature, horizon=settings.horizon), (config.seed, index),
+                                          nthread=config.num_workers)
+      else:
+        expert = planner_lib.mpc_policy(
+            env, num_samples=settings.num_samples, horizon=settings.horizon,
+            noise=settings.noise, method=settings.planner_method,
+            temperature=settings.temperature, replan_every=1, prior_cost=prior_cost,
+            prior=acting.actions if prior_cost else None, seed=config.seed + index,
+            proposal=acting.actions if cycle and settings.propose else None)
       costs = []
       try:
         inputs, targets = _label(env, expert, acting, keys, settings, random, costs, bar,
@@ -220,7 +257,8 @@ def train(config, run, progress=True):
             general, np.concatenate([x for t in tasks for x in data[t][0]]),
             np.concatenate([y for t in tasks for y in data[t][1]]), settings.regression_epochs,
             settings.regression_batch_size, settings.regression_learning_rate,
-            seed=config.seed + cycle)
+            seed=config.seed + cycle, update_normalizer=start is None,
+            clipped=start is not None)
         alone = policies.PolicyFunction(general, {})
         row.update(heading_metrics(alone, config.domain, settings.eval_seconds,
                                    config.seed + 1000))
@@ -237,6 +275,15 @@ def train(config, run, progress=True):
     if bar is not None:
       bar.close()
   return run.policy_path
+
+
+def _start_network(path, keys):
+  """The network of the policy file at `path`, which must read pi's observations."""
+  network = policies.network_of(policies.load_policy(path))
+  if not isinstance(network, networks.GaussianPolicy) or network.config.obs_keys != keys:
+    raise ValueError(f'--init_policy {path} must hold one network of the observations {keys}, '
+                     'such as agents/pretrained/walk_takeover.pt.')
+  return network
 
 
 def _label(env, expert, student, keys, settings, random, disagreement, bar, labels):

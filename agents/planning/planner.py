@@ -356,6 +356,43 @@ class Planner:
       return proposed.copy()  # What the policy would do, not its projection on the knots.
     return self.controls(self._nominal)
 
+  def improve(self, physics, goal=None, rng=None):
+    """The proposal's plan from physics' state, improved by MPPI around it: controls [steps, nu].
+
+    The label of a state for distillation (BMPC's policy-seeded planning). Unlike `plan`, it
+    keeps no nominal from call to call: sample 0 is the proposal's own closed-loop rollout, the
+    others add smooth noise (std `noise` at the knots, interpolated) to it, and the result is
+    their average weighted by exp(-cost / temperature). So the plan is a function of the state,
+    the proposal and the noise drawn from `rng` alone, not of the plan in progress, and where no
+    sample beats the proposal it stays near the proposal's action.
+    `iterations` > 1 samples again around the average.
+    """
+    if self._proposal is None:
+      raise ValueError('improve needs a proposal: the policy whose plan it improves.')
+    config = self.config
+    rng = self._rng if rng is None else rng
+    self._capture(physics)
+    mean = self._propose(physics)
+    for _ in range(config.iterations):
+      start = time.perf_counter()
+      noise = rng.standard_normal((config.num_samples - 1, config.num_knots, mean.shape[1]))
+      self._controls[0] = mean
+      np.add(mean, config.noise * (self._weights @ noise), out=self._controls[1:])
+      np.clip(self._controls, self._low, self._high, out=self._controls)
+      self._hold()
+      middle = time.perf_counter()
+      self._rollout()
+      end = time.perf_counter()
+      costs = self.costs(self._states, self._sensordata, self._controls, goal)
+      weights = np.exp(-(costs - costs.min()) / config.temperature)
+      mean = np.tensordot(weights / weights.sum(), self._controls, axes=1)
+      self.last_costs = costs
+      self.timings['sampling'] += middle - start
+      self.timings['rollout'] += end - middle
+      self.timings['cost'] += time.perf_counter() - end
+    self.plans += 1
+    return mean
+
   def _iterate(self, proposed, goal):
     """Samples around the nominal, rolls out, scores and updates it; returns the best sample."""
     config, start = self.config, time.perf_counter()

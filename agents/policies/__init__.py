@@ -4,7 +4,7 @@
   fields       checked reading of a file's fields
   building     rebuilding a file's network, its size and shapes checked first
   wrappers     PolicyFunction and the command wrappers (StopAtGoal, GoalVelocity, FixedHeading,
-               PreviousAction)
+               PreviousAction), and `network_of` a loaded policy
   pretrained   the committed controllers, by name (`resolve`)
   primitives   StackedPrimitives: the four primitives as one batched numpy function
 """
@@ -17,4 +17,5 @@ from agents.policies.file_format import (FORMAT, GAUSSIAN, MAX_PRIMITIVES, VERSI
                                          save_network_policy, save_policy, sha256)
 from agents.policies.pretrained import resolve
 from agents.policies.wrappers import (FixedHeading, GoalVelocity, PolicyFunction, PREVIOUS_ACTION,
-                                      PreviousAction, StopAtGoal, without_fixed_heading, wrappers)
+                                      PreviousAction, StopAtGoal, network_of, without_fixed_heading,
+                                      wrappers)

@@ -74,12 +74,18 @@ class GoalVelocity:
     return f'velocity to goal (stop within {self.radius:g} m, slow within {self.slow_distance:g} m)'
 
   def __call__(self, time_step):
-    observation = time_step.observation
+    return self.actions(time_step.observation)
+
+  def observation(self, observation):
+    """`observation` (the goto task's, batched or not) with the velocity command."""
     command = np.asarray(observation['command'], np.float64)
     distance = np.linalg.norm(command, axis=-1, keepdims=True)
     share = np.where(distance <= self.radius, 0.0,
                      np.minimum(1.0, distance / self.slow_distance) / np.maximum(distance, 1e-9))
-    return self.policy.actions(dict(observation, command=command * share))
+    return dict(observation, command=command * share)
+
+  def actions(self, observation):
+    return self.policy.actions(self.observation(observation))
 
 
 class FixedHeading:
@@ -140,6 +146,15 @@ class PreviousAction:
     action = self.policy(time_step._replace(observation=observation))
     self._previous = np.array(action, np.float64)
     return action
+
+
+def network_of(policy):
+  """The network (torch module) a loaded policy runs, through its wrappers; None if it runs no
+  single one (a selector, a stack of primitives)."""
+  while isinstance(policy, (StopAtGoal, GoalVelocity, PreviousAction, FixedHeading)):
+    policy = policy.policy
+  network = getattr(policy, 'policy', None) if isinstance(policy, PolicyFunction) else None
+  return network if isinstance(network, torch.nn.Module) else None
 
 
 def wrappers(policy):

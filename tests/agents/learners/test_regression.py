@@ -16,3 +16,26 @@ def test_regression_fits_the_targets():
   loss = regression.regress(policy, inputs.numpy(), targets.numpy(), epochs=40, batch_size=128,
                             learning_rate=3e-3)
   assert loss < 0.01 < before, (loss, before)
+
+
+def test_clipped_regression_fits_the_action_taken_and_can_keep_the_normaliser():
+  torch.manual_seed(0)
+  policy = networks.GaussianPolicy(networks.NetworkConfig(('x',), 3, 2, hidden=(32,)))
+  with torch.no_grad():
+    policy.mean.out.bias.fill_(3.0)  # Means far beyond the range: the actions are all +1.
+  inputs = torch.randn(500, 3)
+  targets = torch.ones(500, 2)  # What it does already.
+  count = policy.normalizer.count.clone()
+  loss = regression.regress(policy, inputs.numpy(), targets.numpy(), epochs=2, batch_size=100,
+                            learning_rate=1e-3, update_normalizer=False, clipped=True)
+  assert loss == 0.0  # The clipped actions match: nothing to fit.
+  assert torch.equal(policy.normalizer.count, count)
+  # A plain MSE sees the same network as far off: it would pull the means in.
+  plain = regression.regress(policy, inputs.numpy(), targets.numpy(), epochs=1, batch_size=100,
+                             learning_rate=1e-3)
+  assert plain > 1.0
+  assert not torch.equal(policy.normalizer.count, count)
+  # Inside the range the clip passes the gradient on: a target of 0.5 is reached.
+  loss = regression.regress(policy, inputs.numpy(), torch.full((500, 2), 0.5).numpy(),
+                            epochs=60, batch_size=100, learning_rate=3e-3, clipped=True)
+  assert loss < 0.01, loss

@@ -10,6 +10,7 @@ import torch
 
 import agents
 from agents import experiments
+from agents import policies
 from agents.methods import block_alternate_to
 from agents.utils import checkpointing
 import locogen_suite
@@ -94,3 +95,28 @@ def test_settings_are_checked():
   with pytest.raises(ValueError, match='prior_cost'):
     block_alternate_to.BlockAlternateTOConfig(prior_cost=-1).validate()
   block_alternate_to.BlockAlternateTOConfig().validate()
+
+
+def test_seeded_labels_start_from_the_walker(tmp_path):
+  workdir = str(tmp_path / 'run')
+  config = experiments.config.with_recipe(experiments.TrainConfig(
+      task='goto', agent='block_alternate_to', workdir=workdir, eval_episodes=0,
+      recipe='seeded', learner_overrides={
+          'num_cycles': 1, 'labels_per_task': 6, 'num_samples': 8, 'horizon': 0.3,
+          'regression_epochs': 2, 'eval_seconds': 0.5, 'eval_goto_episodes': 1}))
+  assert config.init_policy.endswith('walk_takeover.pt')
+  experiments.train(config, progress=False)
+  with open(os.path.join(workdir, 'block_alternate_to.csv')) as f:
+    table = list(csv.DictReader(f))
+  assert [float(row['prior_cost']) for row in table] == [0.0] * 4  # The seeding couples instead.
+  walker = policies.network_of(policies.load_policy(config.init_policy))
+  trained = policies.network_of(agents.load_policy(os.path.join(workdir, 'policy.pt')))
+  assert trained.config == walker.config  # pi is the walker's network, fine-tuned.
+  assert torch.equal(trained.normalizer.mean, walker.normalizer.mean)
+  state = checkpointing.load(os.path.join(workdir, 'checkpoint.pt'))
+  assert all(len(x) == 6 for x, _ in state['data'].values())
+
+
+def test_seeded_labels_need_a_known_kind():
+  with pytest.raises(ValueError, match='labels must be one of'):
+    block_alternate_to.BlockAlternateTOConfig(labels='best').validate()
