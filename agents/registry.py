@@ -15,7 +15,8 @@ A method is one module in `agents/methods/` (or anywhere on the path) with:
                 method with a procedure of its own, train(config, run, progress) -> the path
                 of the policy file it wrote;
 and optionally FINE_TUNES = True where its runs can start from --init_policy, OVERLAPS = True
-where its learner can update while its actor collects (--overlap), and
+where its learner can update while its actor collects (--overlap), RAY = True where its own
+train runs on Ray actors with --actors=ray (a builder's environments always can), and
   RECIPES       {name: TrainConfig fields, with 'learner' for learner overrides}: named
                 recipes, chosen with --recipe=NAME (TrainConfig.recipe).
 Adding a method is one module and one line in `_MODULES`. Methods kept outside this repository

@@ -125,6 +125,11 @@ def settings(config, defaults):
   return override(defaults, config.learner_overrides)
 
 
+def runs_on_ray(method):
+  """Whether a method's run takes --actors=ray: a builder's environments always can."""
+  return callable(getattr(method, 'builder', None)) or getattr(method, 'RAY', False)
+
+
 def check(config):
   """ValueError unless the method of `config` takes its task and flags, with the valid choices."""
   check_actors(config)
@@ -138,6 +143,10 @@ def check(config):
       able = [name for name, module in registry.methods().items()
               if getattr(module, ability, False)]
       raise ValueError(f'{flag} is for the {kind}agents {able}, not {config.agent}.')
+  if config.actors == 'ray' and not runs_on_ray(method):
+    able = [name for name, module in registry.methods().items() if runs_on_ray(module)]
+    raise ValueError(f'--actors=ray is for the agents {able}, not {config.agent}, which runs '
+                     'in this process.')
   if config.eval_episodes < 0:
     raise ValueError(f'--eval_episodes must be 0 or more, got {config.eval_episodes}.')
   if config.init_log_std is not None and not config.init_policy:

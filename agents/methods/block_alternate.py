@@ -49,6 +49,7 @@ TASKS = ('goto', 'walk')
 PRESET = {}
 POLICY_KINDS = {}
 CONTROLLERS = {'block_alternate': 'goto_block_alternate.pt'}
+RAY = True  # Its primitives' environments (training.batched_environment).
 LOG = 'block_alternate'
 TARGETS = ('mean', 'sample')
 ORIENTATIONS = ('world', 'tilt')

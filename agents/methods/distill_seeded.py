@@ -45,6 +45,7 @@ PRESET = {}
 POLICY_KINDS = {}
 CONTROLLERS = {'distill_seeded': 'goto_distilled.pt'}
 FINE_TUNES = True
+RAY = True  # Label collection (agents/planning/labels.py).
 LOG = 'distill_seeded'
 START = 'walk_takeover.pt'  # In --primitives, without --init_policy.
 

@@ -38,3 +38,12 @@ def test_the_preset_sizes_apply_where_the_config_leaves_the_defaults():
   given = experiments.resolved(experiments.TrainConfig(task='walk', agent='takeover', num_envs=32))
   assert given.num_envs == 32
   assert experiments.resolved(experiments.TrainConfig()).num_envs == 64  # ppo has no sizes.
+
+
+def test_ray_actors_are_refused_by_methods_that_run_in_this_process():
+  pytest.importorskip('ray', reason="Ray is not installed (pip install -e '.[distributed]')")
+  with pytest.raises(ValueError, match=r"--actors=ray is for the agents \[.*'distill_seeded'.*\]"
+                                       r", not distill,"):
+    experiments.config.check(experiments.TrainConfig(task='goto', agent='distill', actors='ray'))
+  experiments.config.check(experiments.TrainConfig(task='goto', agent='distill_seeded', actors='ray'))
+  experiments.config.check(experiments.TrainConfig(agent='ppo', actors='ray'))
