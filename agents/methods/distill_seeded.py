@@ -16,7 +16,7 @@ state and the network, not of a plan in progress.
 The labels improve on the network; the better the network, the better the next labels (policy
 iteration with the planner as the improvement step, as in BMPC).
 
-distill_seeded.csv holds, per round: labels, planner seconds and wall time, the fit (MSE, and the
+Each round's network is also kept as policy_roundK.pt. distill_seeded.csv holds, per round: labels, planner seconds and wall time, the fit (MSE, and the
 share of label variance left), the labelled episodes' falls, and the network's success and falls
 on moving goals. A checkpoint (network, window of labels, round) is written after every round,
 so a kill loses at most one round's labelling, and --resume goes on.
@@ -52,7 +52,7 @@ START = 'walk_takeover.pt'  # In --primitives, without --init_policy.
 
 @dataclasses.dataclass
 class DistillSeededConfig(labels_lib.LabelConfig):
-  rounds: int = 12
+  rounds: int = 12  # 0 writes the start network as the goto controller, unchanged: the baseline.
   episodes_per_round: int = 20  # Labelled episodes per round (episode_steps labels each).
   window: int = 4  # Rounds of labels the network is fitted to (older ones come from older plans).
   slow_distance: float = 1.0  # GoalVelocity's: the command shrinks to zero over this distance.
@@ -63,9 +63,9 @@ class DistillSeededConfig(labels_lib.LabelConfig):
 
   def validate(self):
     super().validate()
-    if min(self.rounds, self.episodes_per_round, self.window, self.regression_epochs) < 1:
-      raise ValueError('rounds, episodes_per_round, window and regression_epochs must be '
-                       'positive.')
+    if min(self.episodes_per_round, self.window, self.regression_epochs) < 1 or self.rounds < 0:
+      raise ValueError('episodes_per_round, window and regression_epochs must be positive, and '
+                       'rounds non-negative.')
     if self.slow_distance <= 0 or self.eval_episodes < 0:
       raise ValueError('slow_distance must be positive and eval_episodes non-negative.')
 
@@ -91,8 +91,8 @@ def collectors(config, network_config, settings):
   return labels_lib.LocalCollectors(*args, domain=config.domain, nthread=config.num_workers)
 
 
-def _save(run, network, metadata, settings):
-  policies.save_network_policy(run.policy_path, policies.GAUSSIAN, network, dict(
+def _save(run, network, metadata, settings, path=None):
+  policies.save_network_policy(path or run.policy_path, policies.GAUSSIAN, network, dict(
       metadata, command='goal_velocity', stop_radius=0.0, slow_distance=settings.slow_distance))
 
 
@@ -157,6 +157,8 @@ def train(config, run, progress=True):
                                 update_normalizer=False, clipped=True)
       round_number += 1
       _save(run, network, metadata, settings)
+      # Every round's network is kept (31 KB each): the curve's points can be evaluated again.
+      _save(run, network, metadata, settings, run.file(f'policy_round{round_number}.pt'))
       row = {'round': round_number, 'labels': labels, 'planner_seconds': planner_seconds,
              'wall_seconds': time.time() - started, 'labelled_falls': batch['falls'],
              'regression_loss': loss, 'r2_before': before,

@@ -49,6 +49,8 @@ def test_rounds_label_fit_and_resume_from_the_walker(tmp_path, capsys):
   assert [row['round'] for row in table] == ['0', '1', '2']
   state = checkpointing.load(os.path.join(workdir, 'checkpoint.pt'))
   assert [len(x) for x in state['inputs']] == [16, 16]
+  assert os.path.isfile(os.path.join(workdir, 'policy_round1.pt'))
+  assert os.path.isfile(os.path.join(workdir, 'policy_round2.pt'))
   assert np.all(np.abs(torch.cat(state['targets']).numpy()) <= 1)
 
   # The network is not the walker any more, but it started from it.
