@@ -97,7 +97,8 @@ def test_the_same_episodes_give_the_same_labels_in_any_split():
 def test_ray_actors_give_the_labels_of_local_collection():
   ray = pytest.importorskip('ray', reason="Ray is not installed (pip install -e '.[distributed]')")
   network = _network()
-  local = labels.LocalCollectors(network.config, _TINY, 3, 1.0, nthread=2)  # Two threads, one each there.
+  # Two rollout threads here, one per actor there: the same labels.
+  local = labels.LocalCollectors(network.config, _TINY, 3, 1.0, nthread=2)
   expected = local.collect(network.state_dict(), [0, 1, 2])
   ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
   try:
