@@ -62,7 +62,8 @@ _PRETRAINED = helpers.PRETRAINED
 
 
 @pytest.mark.parametrize('name', ['goto_steer', 'goto_selector', 'goto_flat', 'walk_flat',
-                                  'goto_block_alternate'])
+                                  'goto_block_alternate', 'goto_distilled',
+                                  'goto_block_alternate_to'])
 def test_pretrained_controller_turns_towards_a_moved_goal(name):
   """What dragging the goal in the viewer does, without a screen: move the mocap goal in code."""
   policy = agents.load_policy(os.path.join(_PRETRAINED, f'{name}.pt'))
