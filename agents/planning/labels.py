@@ -35,8 +35,6 @@ from agents.envs import ray_env
 from agents.planning import planner as planner_lib
 import locogen_suite
 
-_CONTROL_TIMESTEP = 0.05  # locogen_ant's; the episode's time limit is set one step past its end.
-
 
 @dataclasses.dataclass
 class LabelConfig:
@@ -129,7 +127,7 @@ class Collector:
     random = np.random.RandomState([self._seed, number])
     env = locogen_suite.load(self._domain, 'goto', task_kwargs={
         'random': np.random.RandomState([self._seed, number, 1]),
-        'time_limit': (config.episode_steps + 1) * _CONTROL_TIMESTEP})
+        'time_limit': float('inf')})  # The episode ends after episode_steps, or by a fall.
     expert = SeededPlanner(env, self._student.actions, config, (self._seed, number),
                            self._nthread)
     jump_chance = config.jump_every and env.control_timestep() / config.jump_every
