@@ -5,7 +5,7 @@ A method is one module in `agents/methods/` (or anywhere on the path) with:
   HELP          one line for run.py's --help;
   TASKS         the tasks it trains on (None: any);
   PRESET        TrainConfig fields it changes by default, e.g. {'hidden': (64, 64)} (hidden,
-                activation, learner overrides, num_envs and num_steps);
+                activation, learner overrides, num_envs, num_steps and init_policy);
   POLICY_KINDS  {kind: load(path, state)}: the policy-file kinds it writes and their loaders
                 (a plain 'gaussian' file needs none: `policies` reads it);
   CONTROLLERS   {label: file name}: its committed controllers, which compare.py runs when the
@@ -42,6 +42,7 @@ _MODULES = (
     'agents.methods.distill',
     'agents.methods.distill_seeded',
     'agents.methods.takeover',
+    'agents.methods.command',
 )
 EXTRA_METHODS_VARIABLE = 'LOCOGEN_METHODS'
 _REQUIRED = ('NAME', 'HELP', 'TASKS', 'PRESET', 'POLICY_KINDS', 'CONTROLLERS')

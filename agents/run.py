@@ -5,6 +5,8 @@ r"""Trains a locogen policy.
       [--network=128,128] [--actors=local|ray] [--num_actors=N] [--ray_address=auto]
   python agents/run.py --task=goto --agent=selector|flat|steer|block_alternate
       [--primitives=agents/pretrained] [--act_every=3]
+  python agents/run.py --task=joystick --agent=command [--curriculum=warm_start]
+      [--push_speed=1 --push_interval=2] [--fall_cost=C] [--init_policy=walk_takeover]
 
 Steps are always control steps of the environment, so budgets compare across agents.
 The run writes checkpoint.pt (every --checkpoint_interval seconds and at the end), policy.pt,
@@ -95,8 +97,14 @@ flags.DEFINE_string('start_states', None, 'Walk tasks: a pool of start states (.
                     'agents/start_states.py) that episodes start from with --start_probability.')
 flags.DEFINE_float('start_probability', 0.5, 'With --start_states: the share of episodes that '
                    'start from the pool.', lower_bound=0.0, upper_bound=1.0)
-flags.DEFINE_float('fall_cost', 0.0, 'Walk tasks: the reward of the step that falls is '
-                   '-fall_cost (training only; evaluation uses the plain task).')
+flags.DEFINE_float('fall_cost', 0.0, 'Walk and joystick tasks: the reward of the step that '
+                   'falls is -fall_cost (training only; evaluation uses the plain task).')
+flags.DEFINE_string('curriculum', None, 'Joystick: a command curriculum of '
+                    'locogen_ant.CURRICULA (e.g. warm_start), moved on as the run\'s steps pass '
+                    'each stage; --agent=command uses warm_start by default.')
+flags.DEFINE_float('push_speed', None, 'Joystick: the size (m/s) of random horizontal kicks to '
+                   'the torso (default none; a curriculum stage may set them).', lower_bound=0.0)
+flags.DEFINE_float('push_interval', None, 'Joystick: mean seconds between kicks.')
 flags.DEFINE_float('drift_margin', None, 'Walk tasks: the sideways speed (m/s) at which the '
                    'reward\'s straight term has fallen to 0.1; default the task\'s 1 (training '
                    'only; evaluation uses the plain task).')
@@ -139,14 +147,20 @@ def _stop(signum, unused_frame):
   signal.setitimer(signal.ITIMER_REAL, _LATE_SECONDS)
 
 
+# The task arguments run.py passes, and the tasks that take each.
+_TASK_FLAGS = {'fall_cost': ('walk', 'joystick'), 'drift_margin': ('walk',),
+               'curriculum': ('joystick',), 'push_speed': ('joystick',),
+               'push_interval': ('joystick',)}
+
+
 def _task_kwargs():
-  """The task arguments the flags ask for, on the walk tasks: a start-state pool, a fall cost,
-  a drift margin."""
+  """The task arguments the flags ask for: on the walk tasks a start-state pool, a fall cost,
+  a drift margin; on the joystick a fall cost, a curriculum and pushes."""
   kwargs = {}
-  for name in ('fall_cost', 'drift_margin'):
+  for name, tasks in _TASK_FLAGS.items():
     if FLAGS[name].present:
-      if not FLAGS.task.startswith('walk'):
-        sys.exit(f'error: --{name} is for the walk tasks, not {FLAGS.task}.')
+      if not FLAGS.task.startswith(tasks):
+        sys.exit(f'error: --{name} is for the {" and ".join(tasks)} tasks, not {FLAGS.task}.')
       kwargs[name] = FLAGS[name].value
   if not FLAGS.start_states:
     if FLAGS['start_probability'].present:

@@ -54,6 +54,20 @@ _CHANGE_INTERVAL = 3.0
 _STAND_PROBABILITY = 0.15  # Shares of the drawn commands that stand, and that go at top speed.
 _FULL_SPEED_PROBABILITY = 0.45
 _PUSH_INTERVAL = 5.0  # Mean seconds between pushes, where pushes are on.
+# Named command curricula of the joystick task (its `curriculum` argument): stages of (the run's
+# control step it starts at, the task's arguments from then on, over the ones it was built with).
+# A training run moves its environments on (`Joystick.set_stage`) as its step count passes each
+# start. 'warm_start' begins with what a walker along a heading knows (full-speed commands whose
+# heading changes), then adds stands, lower speeds and reversals (the task's own distribution),
+# then, in the last third of a 30M-step run, kicks of 1 m/s every 2 s (compare's push row).
+CURRICULA = {
+    'warm_start': ((0, dict(stand_probability=0.0, full_speed_probability=1.0)),
+                   (2_000_000, {}),
+                   (20_000_000, dict(push_speed=1.0, push_interval=2.0))),
+}
+# The arguments a curriculum stage may set.
+_STAGE_ARGUMENTS = ('change_interval', 'stand_probability', 'full_speed_probability',
+                    'push_speed', 'push_interval')
 # The drift margin of a command slower than _DRIFT_MARGIN is its speed, down to this; a standing
 # command's speed margin is this too (m/s).
 _MIN_MARGIN = 0.3
@@ -227,15 +241,18 @@ def walk_neg_y(**kwargs):
 def joystick(top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
              stand_probability=_STAND_PROBABILITY, full_speed_probability=_FULL_SPEED_PROBABILITY,
              push_speed=0.0, push_interval=_PUSH_INTERVAL, fall_cost=0.0,
-             time_limit=_JOYSTICK_TIME_LIMIT, random=None, environment_kwargs=None):
+             time_limit=_JOYSTICK_TIME_LIMIT, random=None, environment_kwargs=None,
+             curriculum=None):
   """Returns the Joystick task: track a velocity command that changes at random times.
 
-  Pushes (`push_speed` m/s kicks, about 0.5 for a firm shove) are off by default.
+  Pushes (`push_speed` m/s kicks, about 0.5 for a firm shove) are off by default. `curriculum`
+  (a name of `CURRICULA`, or its stages) trains on its first stage until a run moves it on.
   """
   task = Joystick(top_speed=top_speed, change_interval=change_interval,
                   stand_probability=stand_probability,
                   full_speed_probability=full_speed_probability, push_speed=push_speed,
-                  push_interval=push_interval, fall_cost=fall_cost, random=random)
+                  push_interval=push_interval, fall_cost=fall_cost, random=random,
+                  curriculum=curriculum)
   return _environment(task, False, time_limit, environment_kwargs)
 
 
@@ -867,7 +884,7 @@ class Joystick(_AntTask):
   def __init__(self, top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
                stand_probability=_STAND_PROBABILITY,
                full_speed_probability=_FULL_SPEED_PROBABILITY, push_speed=0.0,
-               push_interval=_PUSH_INTERVAL, fall_cost=0.0, random=None):
+               push_interval=_PUSH_INTERVAL, fall_cost=0.0, random=None, curriculum=None):
     """Initializes a Joystick task.
 
     Args:
@@ -879,15 +896,39 @@ class Joystick(_AntTask):
       push_interval: Mean seconds between kicks.
       fall_cost: Non-negative penalty: the reward of the step on which the Ant falls.
       random: Optional seed or `numpy.random.RandomState`.
+      curriculum: None, a name of `CURRICULA`, or its stages: (start step, arguments) pairs with
+        rising starts, the first at 0, each setting some of `change_interval`,
+        `stand_probability`, `full_speed_probability`, `push_speed` and `push_interval` over
+        the ones given here. The task starts on the first stage; `set_stage` moves it on.
     """
-    for name, value in (('top_speed', top_speed), ('change_interval', change_interval),
-                        ('push_interval', push_interval)):
+    if np.ndim(top_speed) != 0 or np.asarray(top_speed).dtype.kind not in 'iuf' or not (
+        top_speed > 0):
+      raise ValueError(f'top_speed must be a positive number, got {top_speed!r}.')
+    _check_finite('fall_cost', fall_cost)
+    if np.ndim(fall_cost) != 0 or fall_cost < 0:
+      raise ValueError(f'fall_cost must be >= 0, got {fall_cost!r}.')
+    self._top_speed = float(top_speed)
+    self._fall_cost = float(fall_cost)
+    self._arguments = dict(change_interval=change_interval, stand_probability=stand_probability,
+                           full_speed_probability=full_speed_probability, push_speed=push_speed,
+                           push_interval=push_interval)
+    self._configure(**self._arguments)
+    self._stages = _curriculum_stages(curriculum)
+    for index in range(len(self._stages)):  # Every stage is checked now, not when it comes.
+      self.set_stage(index)
+    self.set_stage(0)
+    self.set_command((0.0, 0.0))
+    super().__init__(random=random)
+
+  def _configure(self, change_interval, stand_probability, full_speed_probability, push_speed,
+                 push_interval):
+    """Checks and sets the command distribution and the pushes."""
+    for name, value in (('change_interval', change_interval), ('push_interval', push_interval)):
       if np.ndim(value) != 0 or np.asarray(value).dtype.kind not in 'iuf' or not value > 0:
         raise ValueError(f'{name} must be a positive number, got {value!r}.')
-    for name, value in (('push_speed', push_speed), ('fall_cost', fall_cost)):
-      _check_finite(name, value)
-      if np.ndim(value) != 0 or value < 0:
-        raise ValueError(f'{name} must be >= 0, got {value!r}.')
+    _check_finite('push_speed', push_speed)
+    if np.ndim(push_speed) != 0 or push_speed < 0:
+      raise ValueError(f'push_speed must be >= 0, got {push_speed!r}.')
     for name, value in (('stand_probability', stand_probability),
                         ('full_speed_probability', full_speed_probability)):
       _check_finite(name, value)
@@ -896,16 +937,37 @@ class Joystick(_AntTask):
     if stand_probability + full_speed_probability > 1:
       raise ValueError(f'stand_probability + full_speed_probability must be at most 1, got '
                        f'{stand_probability!r} + {full_speed_probability!r}.')
-    self._top_speed = float(top_speed)
     # Per control step: the chance that the command changes, and that a push comes.
     self._change_chance = _CONTROL_TIMESTEP / float(change_interval)
     self._push_chance = _CONTROL_TIMESTEP / float(push_interval)
     self._stand_probability = float(stand_probability)
     self._full_speed_probability = float(full_speed_probability)
     self._push_speed = float(push_speed)
-    self._fall_cost = float(fall_cost)
-    self.set_command((0.0, 0.0))
-    super().__init__(random=random)
+
+  @property
+  def stages(self):
+    """The curriculum's stages, ((start step, arguments), ...); () without one."""
+    return self._stages
+
+  @property
+  def stage(self):
+    """The index of the curriculum stage the task is on (0 without a curriculum)."""
+    return self._stage
+
+  def set_stage(self, index):
+    """Puts the task on stage `index` of its curriculum, from the next draw on."""
+    if not self._stages:
+      if index != 0:
+        raise ValueError('This joystick task has no curriculum; its only stage is 0.')
+      self._stage = 0
+      return
+    if not 0 <= index < len(self._stages):
+      raise ValueError(f'stage must be in [0, {len(self._stages)}), got {index!r}.')
+    try:
+      self._configure(**dict(self._arguments, **self._stages[index][1]))
+    except ValueError as e:
+      raise ValueError(f'curriculum stage {index}: {e}') from None
+    self._stage = int(index)
 
   @property
   def top_speed(self):
@@ -965,12 +1027,22 @@ class Joystick(_AntTask):
     super().initialize_episode(physics)
     self._draw_command()
 
-  def before_step(self, action, physics):
-    super().before_step(action, physics)
+  def draw_push(self):
+    """This step's kick, the (vx, vy) to add to the torso's velocity in m/s, or None."""
     # Nothing is drawn without pushes, so their argument leaves the episodes of a seed alone.
     if self._push_speed and self.random.uniform() < self._push_chance:
       angle = self.random.uniform(-np.pi, np.pi)
-      physics.data.qvel[:2] += self._push_speed * np.array([math.cos(angle), math.sin(angle)])
+      return self._push_speed * np.array([math.cos(angle), math.sin(angle)])
+    return None
+
+  def before_step(self, action, physics):
+    super().before_step(action, physics)
+    kick = self.draw_push()
+    if kick is not None:
+      physics.data.qvel[:2] += kick
+      # The step's first mj_step2 reads the velocity stage of the last mj_step1: redone for the
+      # kicked velocity, the step is mj_step's from the kicked state, as a mujoco.batch step is.
+      mj.mj_step1(physics.model.ptr, physics.data.ptr)
 
   def after_step(self, physics):
     super().after_step(physics)  # dm_control's: colours the Ant by reward, where asked.
@@ -1037,6 +1109,39 @@ class Joystick(_AntTask):
     if self._fall_cost:
       reward = np.where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
     return reward
+
+
+def _curriculum_stages(curriculum):
+  """The stages of a joystick `curriculum` (None, a name of CURRICULA, or stages), checked."""
+  if curriculum is None:
+    return ()
+  if isinstance(curriculum, str):
+    if curriculum not in CURRICULA:
+      raise ValueError(f'Unknown curriculum {curriculum!r}; the named ones: {sorted(CURRICULA)}.')
+    curriculum = CURRICULA[curriculum]
+  try:
+    stages = tuple((start, dict(arguments)) for start, arguments in curriculum)
+  except (TypeError, ValueError):
+    raise ValueError(f'curriculum must be a name or (start step, arguments) pairs, got '
+                     f'{curriculum!r}.') from None
+  starts = [start for start, _ in stages]
+  if (not stages or not all(isinstance(x, (int, np.integer)) for x in starts) or starts[0] != 0
+      or any(b <= a for a, b in zip(starts, starts[1:]))):
+    raise ValueError(f'A curriculum\'s stages start at rising whole step counts, the first at 0; '
+                     f'got {starts}.')
+  for start, arguments in stages:
+    unknown = sorted(set(arguments) - set(_STAGE_ARGUMENTS))
+    if unknown:
+      raise ValueError(f'The curriculum stage at step {start} sets {unknown}; a stage sets only '
+                       f'{list(_STAGE_ARGUMENTS)}.')
+  return tuple((int(start), arguments) for start, arguments in stages)
+
+
+def curriculum_stage(curriculum, steps):
+  """The index of the stage of `curriculum` (as the joystick takes it) that a run is on after
+  `steps` control steps: the last one that has started; 0 without a curriculum."""
+  stages = _curriculum_stages(curriculum)
+  return max([i for i, (start, _) in enumerate(stages) if start <= steps], default=0)
 
 
 def rollout_fallen(qpos):

@@ -21,9 +21,10 @@ simulation's state row, and its steps are bit-identical to `mj_step` on one MjDa
 
 `unsupported(environment, info)` says why a batch cannot be stepped so (None when it can):
 MuJoCo before 3.17 has no `mujoco.batch`; only the locogen_ant Walk, Goto and Joystick tasks
-have all the twins; joystick pushes (`push_speed` > 0) change the velocity between the suite's
-velocity stage and its step, which a batch step does not reproduce; and the info must be None or
-`environments.command_velocity`. Everything else keeps `BatchedEnvironment`.
+have all the twins; and the info must be None or `environments.command_velocity`. Everything
+else keeps `BatchedEnvironment`. Joystick pushes are drawn by each environment's task
+(`draw_push`) before the batch steps, and added to its velocity row: the suite redoes the
+velocity stage after a kick, so both step the kicked state as mj_step does.
 """
 
 import collections
@@ -71,8 +72,6 @@ def unsupported(environment, info=None):
   task, physics = environment.task, environment.physics
   if type(task) not in _TASKS or type(physics) is not locogen_ant.Physics:  # pylint: disable=unidiomatic-typecheck
     return f'{type(task).__name__} is not a locogen_ant task with vectorised twins'
-  if isinstance(task, locogen_ant.Joystick) and task.push_speed:
-    return 'joystick pushes change the velocity after the suite\'s velocity stage'
   if task.visualize_reward:
     return 'visualize_reward colours the physics at every step'
   spec = environment.observation_spec()
@@ -131,6 +130,8 @@ class _RolloutGroup:
     # Tasks whose after_step changes the command (the joystick's, walk's turns) are called after
     # each step.
     self._after_step = first.task.changes_command
+    # The joystick's kicks, drawn by each task before its step (as its before_step draws them).
+    self._pushes = isinstance(first.task, locogen_ant.Joystick)
     self._tasks = [env.task for env in self.envs]
     self._physics = [env.physics for env in self.envs]
     self._steps = np.zeros(num_envs, np.int64)
@@ -175,6 +176,11 @@ class _RolloutGroup:
     moving = np.flatnonzero(~self._reset_next)
     # As the task's before_step, which checked the actions already: clipped to the range.
     np.clip(actions, self._low, self._high, out=self._ctrl)
+    if self._pushes:
+      for index in moving.tolist():
+        kick = self._tasks[index].draw_push()
+        if kick is not None:
+          self._qvel[index, :2] += kick
     if len(moving):
       self._batch.step(moving if len(restarting) else None, nstep=self._substeps)
     qpos, qvel = self._qpos.copy(), self._qvel.copy()

@@ -36,6 +36,9 @@ class Builder:
     describe: `settings -> dict`: what a checkpoint records of the learner, beside the task
       and the network.
     num_threads: torch's threads for the updates.
+    stage_at: `control steps -> stage index` of the task's curriculum (the joystick's), which
+      the loop moves the environments on along as the run passes each stage's start; None for
+      a task without one.
   """
   settings: Any
   make_learner: Callable
@@ -49,3 +52,4 @@ class Builder:
   network: Optional[Callable] = None
   describe: Optional[Callable] = None
   num_threads: int = 1
+  stage_at: Optional[Callable] = None

@@ -69,11 +69,11 @@ def with_recipe(config):
 
 def resolved(config):
   """`config` with its recipe, then the method's preset, filled in where the config leaves
-  them (num_envs and num_steps where they are TrainConfig's defaults)."""
+  them (num_envs, num_steps and init_policy where they are TrainConfig's defaults)."""
   config = with_recipe(config)
   preset = registry.method(config.agent).PRESET
   defaults = TrainConfig()
-  sizes = {name: preset[name] for name in ('num_envs', 'num_steps')
+  sizes = {name: preset[name] for name in ('num_envs', 'num_steps', 'init_policy')
            if name in preset and getattr(config, name) == getattr(defaults, name)}
   return dataclasses.replace(
       config, **sizes, hidden=tuple(config.hidden or preset.get('hidden', ())),

@@ -138,8 +138,29 @@ def restore_random_state(state, environments=()):
     environment.set_random_states([None if s is None else _numpy_tuple(s) for s in states])
 
 
+def _set_stage(stage, env):
+  env.task.set_stage(stage)
+
+
+class _Curriculum:
+  """Moves the environments' tasks on along their curriculum as the run's steps pass each
+  stage's start (`stage_at(steps)`); a resumed run is put back on its stage at once."""
+
+  def __init__(self, environment, stage_at):
+    self._environment, self._stage_at, self.stage = environment, stage_at, None
+
+  def update(self, steps):
+    stage = int(self._stage_at(steps))
+    if stage != self.stage:
+      self._environment.call(functools.partial(_set_stage, stage))
+      if self.stage is not None:
+        print(f'curriculum: stage {stage} from step {steps:,}', flush=True)
+      self.stage = stage
+    return stage
+
+
 def run_loop(config, run, environment, learner, make_agent, description, save_policy,
-             progress=True, num_threads=1):
+             progress=True, num_threads=1, stage_at=None):
   """Trains until `config.num_steps` control steps; returns the policy file's path.
 
   Args:
@@ -153,6 +174,7 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
     save_policy: `() -> None`, writes the policy file (after each checkpoint and at the end).
     progress: Whether to show the progress bar.
     num_threads: torch's threads; small networks updated on small batches are fastest on one.
+    stage_at: `steps -> stage` of the task's curriculum (`builder.Builder.stage_at`), or None.
   """
   torch.set_num_threads(num_threads)
   counter = counting.Counter()
@@ -178,10 +200,16 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
                             'progress': bar.state() if bar is not None else {}},
       config.checkpoint_interval)
 
+  curriculum = None if stage_at is None else _Curriculum(environment, stage_at)
+  if curriculum is not None:
+    curriculum.update(start_steps)
+
   def on_update(metrics):
     updates[0] += 1
-    learner_logger.write(dict(metrics, steps=counter.get_counts().get('steps', 0),
-                              wall_seconds=time.time() - started))
+    steps = counter.get_counts().get('steps', 0)
+    if curriculum is not None:  # The stage the next rollout is collected on, in the log.
+      metrics = dict(metrics, stage=curriculum.update(steps))
+    learner_logger.write(dict(metrics, steps=steps, wall_seconds=time.time() - started))
     if checkpointer.maybe_save():
       save_policy()
 
@@ -210,6 +238,7 @@ def initialize_policy(policy, path, log_std=None):
   has shrunk (to about 0.06), too little to find new behaviour, such as recovering from another
   primitive's stride.
   """
+  path = policies.resolve(path)  # A pretrained name (walk_takeover) or a path.
   loaded = policies.network_of(policies.load_policy(path))
   if loaded is None:
     raise ValueError(f'--init_policy {path} holds no single network to start from.')
@@ -285,6 +314,6 @@ def train(config, run, builder, progress=True):
       make_agent = builder.make_agent(learner, adder, action_spec, run)
     return run_loop(config, run, environment, learner, make_agent, description,
                     lambda: save_policy(run.policy_path, learner.policy, metadata), progress,
-                    builder.num_threads)
+                    builder.num_threads, builder.stage_at)
   finally:
     environment.close()

@@ -96,9 +96,10 @@ class OnPolicyLearner(core.Learner):
     self.optimizer.step()
     return [float(n) for n in norms]
 
-  def _finish(self, samples, metrics):
+  def _finish(self, samples, metrics, update_normalizer=True):
     # Statistics are updated after the update, so old and new log-probs used the same ones.
-    self.policy.normalizer.update(samples['observation'])
+    if update_normalizer:
+      self.policy.normalizer.update(samples['observation'])
     self.num_updates += 1
     with torch.no_grad():
       metrics['explained_variance'] = explained_variance(

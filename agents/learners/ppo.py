@@ -48,6 +48,10 @@ class PPOConfig:
   # steps; a floor of 0.2 removed the falls of its policy (docs/results.md, "Time to walk").
   min_action_std: float = 0.0
   rollout_length: int = 64  # Steps per environment between updates (x 64 envs: 4096).
+  # Fine-tuning: the first this many updates fit the value network alone, on rollouts of the
+  # starting policy, which (with its observation statistics) stays as it was. A fresh critic's
+  # first advantages are noise that would move a warm-started walker away from its gait.
+  value_warmup_updates: int = 0
 
 
 class PPOLearner(on_policy.OnPolicyLearner):
@@ -59,6 +63,9 @@ class PPOLearner(on_policy.OnPolicyLearner):
       raise ValueError(f'target_kl must be >= 0, got {config.target_kl!r}.')
     if config.min_action_std < 0:
       raise ValueError(f'min_action_std must be >= 0, got {config.min_action_std!r}.')
+    if config.value_warmup_updates < 0:
+      raise ValueError(f'value_warmup_updates must be >= 0, got '
+                       f'{config.value_warmup_updates!r}.')
     super().__init__(network_config, dataset, config.learning_rate, config.discount,
                      config.gae_lambda, seed, config.reward_scale,
                      total_updates if config.anneal_learning_rate and not config.target_kl
@@ -71,6 +78,7 @@ class PPOLearner(on_policy.OnPolicyLearner):
     config = self.config
     samples = self._prepare(rollout)
     n = samples['action'].shape[0]
+    warming_up = self.num_updates < config.value_warmup_updates
     learning_rate = self._anneal_learning_rate()
     self.policy.train()
     sums = {'policy_loss': 0.0, 'value_loss': 0.0, 'entropy': 0.0, 'approx_kl': 0.0,
@@ -89,7 +97,10 @@ class PPOLearner(on_policy.OnPolicyLearner):
         policy_loss = -torch.min(ratio * advantage, clipped * advantage).mean()
         value_loss = 0.5 * (self.value(obs) - samples['return'][index]).pow(2).mean()
         entropy = distribution.entropy().sum(-1).mean()
-        loss = policy_loss + config.value_cost * value_loss - config.entropy_cost * entropy
+        if warming_up:
+          loss = config.value_cost * value_loss
+        else:
+          loss = policy_loss + config.value_cost * value_loss - config.entropy_cost * entropy
         policy_norm, _ = self._clip_and_step(loss, config.max_grad_norm)
         if config.min_action_std:
           with torch.no_grad():
@@ -109,8 +120,8 @@ class PPOLearner(on_policy.OnPolicyLearner):
     metrics = {k: v / count for k, v in sums.items()}
     if config.target_kl:
       learning_rate = self.optimizer.param_groups[0]['lr']
-    metrics.update(batch_size=n, learning_rate=learning_rate)
-    return self._finish(samples, metrics)
+    metrics.update(batch_size=n, learning_rate=learning_rate, value_warmup=float(warming_up))
+    return self._finish(samples, metrics, update_normalizer=not warming_up)
 
   def _adapt_learning_rate(self, approx_kl):
     """Steps the learning rate towards the one whose updates move the policy by target_kl."""

@@ -162,7 +162,6 @@ def _other_info(env):
 
 @needs_batch
 @pytest.mark.parametrize('make,info,reason', [
-    (_factory('joystick', push_speed=0.5), None, 'pushes'),
     (_flat, None, 'observations'),
     (lambda index: dm_suite.load('cartpole', 'balance'), None, 'twins'),
     (_factory('walk'), _other_info, "'_other_info' has no batched twin")])
@@ -170,6 +169,36 @@ def test_what_it_cannot_step_is_said(make, info, reason):
   assert reason in rollout_env.unsupported(make(0), info)
   with pytest.raises(ValueError, match=reason):
     rollout_env.RolloutEnvironment(make, 2, info=info)
+
+
+@needs_batch
+def test_pushes_and_curriculum_stages_step_as_the_suite_does():
+  # A kick every 4 steps on average, on a curriculum moved on mid-run as training moves it.
+  make = functools.partial(environments.make_environment, 'locogen_ant', 'joystick',
+                           {'curriculum': ((0, {}), (10, {'push_speed': 1.0,
+                                                          'push_interval': 0.2}))}, 0)
+  assert rollout_env.unsupported(make(0)) is None
+  batch = rollout_env.RolloutEnvironment(make, 3)
+  suite_envs = [make(i) for i in range(3)]
+  batch.reset()
+  last = [env.reset() for env in suite_envs]
+  actions = np.random.RandomState(2).uniform(-1, 1, (120, 3, 8))
+  kicked = 0
+  for t in range(120):
+    if t == 40:
+      batch.call(lambda env: env.task.set_stage(1))
+      for env in suite_envs:
+        env.task.set_stage(1)
+    before = [env.physics.data.qvel[:2].copy() for env in suite_envs]
+    step = batch.step(actions[t])
+    last = [env.reset() if previous.last() else env.step(actions[t, i])
+            for i, (env, previous) in enumerate(zip(suite_envs, last))]
+    for i, time_step in enumerate(last):
+      kicked += t > 40 and np.linalg.norm(suite_envs[i].physics.data.qvel[:2] - before[i]) > 0.8
+      for key, value in time_step.observation.items():
+        np.testing.assert_allclose(step.observation[key][i], value, rtol=0, atol=1e-9)
+      np.testing.assert_allclose(step.reward[i], time_step.reward or 0.0, rtol=0, atol=1e-9)
+  assert kicked > 20  # About 3 * 80 / 4 kicks came, and each stepped as the suite's.
 
 
 def test_the_batched_twin_turns_and_scores_as_the_suite_does():

@@ -159,7 +159,7 @@ def test_training_batches_its_own_task_where_it_can(monkeypatch):
   pushes = experiments.TrainConfig(task='joystick', num_envs=2, num_workers=0,
                                   task_kwargs={'push_speed': 0.5})
   with training.batched_environment(pushes) as environment:
-    assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
+    assert type(environment) is expected  # pylint: disable=unidiomatic-typecheck
   # A method's own factory keeps the worker processes.
   with training.batched_environment(config, _factory('walk_pos_x')) as environment:
     assert type(environment) is vector_env.BatchedEnvironment  # pylint: disable=unidiomatic-typecheck
