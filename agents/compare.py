@@ -2,14 +2,15 @@ r"""Compares the generalising controllers on goto, held-out goals, a moving goal
 
   python agents/compare.py [--methods=steer,selector,...] [--pretrained=agents/pretrained]
       [--episodes=100] [--planner_episodes=30] [--mpc=OPTIONS] [--seed=0] [--out=results]
-      [--workers=2] [--video=true] [--reuse]
+      [--workers=2] [--video=true] [--reuse] [--rows=train,push]
 
 The controllers are those the registered methods declare (`agents/registry.py`) whose
 files are in --pretrained, and `mpc`, the sampling planner (agents/planning/planner.py, with the
 --mpc options), which needs no file. It plans at about 2x real time, so its rows run
 --planner_episodes each, and the table says so. Every controller runs the same seeded episodes,
 at least --episodes per row; the rows
-are the protocols in agents/comparison/protocols.py (train, far, compass, moving, headings).
+are the protocols in agents/comparison/protocols.py (train, far, compass, moving, headings, turn,
+stand, push), or those --rows names.
 It writes OUT/compare.json, OUT/compare.md (the table it prints) and PNG plots: trajectories to a
 fan of goals, success against goal distance and, from the training logs the policy files name,
 learning curves. With --video it renders the best controller walking to a sequence of goals
@@ -110,6 +111,10 @@ def main(argv):
   del argv
   chosen = _controllers()
   methods = list(chosen)
+  rows = tuple(FLAGS.rows or protocols.ROWS)
+  unknown = [row for row in rows if row not in protocols.ROWS]
+  if unknown:
+    sys.exit(f'error: unknown rows {unknown}; the rows: {list(protocols.ROWS)}.')
   episodes = {m: FLAGS.planner_episodes if m == PLANNER else FLAGS.episodes for m in methods}
   names = {m: _display_name(m, chosen[m], episodes[m]) for m in methods}
   logs = {m: chosen[m].metadata().get('training_log') for m in methods}
@@ -120,14 +125,14 @@ def main(argv):
   digests = {m: chosen[m].digest for m in methods}
   if FLAGS.reuse:
     for method in methods:
-      saved = store.saved(method, digests[method], episodes[method])
+      saved = store.saved(method, digests[method], episodes[method], rows)
       if saved is not None:
         results[method], records[method] = saved['rows'], saved['plot_records']
         print(f'{method}: reusing {store.path(method)}')
   # The planner's rows are the longest jobs: started first, they overlap the networks' rows.
   jobs = [(m, chosen[m], row, episodes[m], FLAGS.seed, FLAGS.domain)
           for m in sorted(methods, key=lambda m: m != PLANNER)
-          for row in protocols.ROWS if row not in results[m]]
+          for row in rows if row not in results[m]]
   started = time.time()
   with mp.get_context('spawn').Pool(FLAGS.workers) as pool:
     for done, (method, row, metrics, recs) in enumerate(pool.imap_unordered(runner.job, jobs), 1):
@@ -136,7 +141,7 @@ def main(argv):
       print(f'[{done}/{len(jobs)}] {method:>16} {row:<9} success '
             f'{runner.fmt(metrics.get("success_rate"), ".0%")}  '
             f'falls {metrics["fall_rate"]:.0%}  ({time.time() - started:.0f} s)', flush=True)
-      if len(results[method]) == len(protocols.ROWS):  # Saved at once: a killed run keeps it.
+      if len(results[method]) == len(rows):  # Saved at once: a killed run keeps it.
         store.save(method, paths[method], digests[method], episodes[method], results[method],
                    records[method])
   costs = {m: runner.runtime_cost(chosen[m], domain=FLAGS.domain) for m in methods}
@@ -169,7 +174,7 @@ def main(argv):
   plots.plot_success_by_distance(records, FLAGS.out, held_out_from=far[0])
   plots.plot_headings(results, FLAGS.out)
   plots.plot_learning_curves(logs, FLAGS.out)
-  if FLAGS.video:
+  if FLAGS.video and 'train' in rows:
     best = max(methods, key=lambda m: (results[m]['train'].get('success_rate', 0),
                                        -results[m]['train']['fall_rate']))
     record_video(chosen[best], os.path.join(FLAGS.out, 'goto_best.mp4'), FLAGS.seed, FLAGS.domain)
@@ -185,6 +190,7 @@ if __name__ == '__main__':
   flags.DEFINE_list('methods', None, 'Controllers to compare (default: every registered one whose '
                     'file is in --pretrained).')
   flags.DEFINE_string('pretrained', PRETRAINED, 'Folder of the policy files.')
+  flags.DEFINE_list('rows', None, 'Rows to run (default: every protocol).')
   flags.DEFINE_string('domain', 'locogen_ant', 'Domain whose goto task the rows run.')
   flags.DEFINE_integer('episodes', 100, 'Episodes per row (at least).', lower_bound=1)
   flags.DEFINE_integer('planner_episodes', 30, 'Episodes per row (at least) for the planner, '

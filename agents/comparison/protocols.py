@@ -6,12 +6,15 @@ episodes and, where the goal moves, how: `directions` spreads the episodes over 
 (s) to a new point 1-8 m from the ant; `carrot` keeps the goal `goal_distance` metres ahead of the
 ant along its direction, so that the controller walks a heading. `turns` turn the carrot at
 `change_at` seconds by each of those angles; `stop` instead puts the goal where the ant is then,
-and leaves it there, so that the controller must stop from full speed and stand.
+and leaves it there, so that the controller must stop from full speed and stand. `push_speed`
+kicks the torso every `push_every` seconds by a horizontal velocity of that size, in a direction
+drawn from the episode's own seed.
 """
 
 import dataclasses
 import math
 
+import mujoco
 import numpy as np
 
 HEADINGS = tuple(np.radians(np.arange(0, 360, 15)))
@@ -32,10 +35,14 @@ class Protocol:
   change_at: float = None  # Seconds: when the carrot turns by each of `turns`, or stops.
   turns: tuple = ()  # Angles (radians) the carrot's direction turns by at `change_at`.
   stop: bool = False  # At `change_at`, the goal moves to the ant and stays.
+  push_speed: float = 0.0  # m/s: the size of each kick (0: none).
+  push_every: float = 2.0  # Seconds between kicks.
 
   @property
   def goto_rows(self):
-    return not self.carrot  # A carrot is never reached: success does not apply.
+    """Whether the row counts in the goto rows' fall rate: goals to reach, on the plain task.
+    A carrot is never reached, so success does not apply; kicks are a row of their own."""
+    return not self.carrot and not self.push_speed
 
 
 PROTOCOLS = (
@@ -58,6 +65,8 @@ PROTOCOLS = (
              'where the ant is and stays there for 4 s: stop and stand.',
              task_kwargs=(('time_limit', 7.0),), directions=HEADINGS, carrot=True,
              change_at=3.0, stop=True),
+    Protocol('push', 'goto as trained (goals 1-8 m away, 15 s), with a kick of 1 m/s in a '
+             'random horizontal direction every 2 s.', push_speed=1.0, push_every=2.0),
 )
 BY_NAME = {protocol.name: protocol for protocol in PROTOCOLS}
 ROWS = tuple(BY_NAME)
@@ -88,6 +97,24 @@ def _jumps(times, control_timestep, seed):
     if step in steps:
       env.physics.set_goal_position(env.physics.torso_position()[:2] + offsets[steps.index(step)])
   return jump
+
+
+def _pushes(speed, every, control_timestep, seed):
+  """Kicks the torso by `speed` m/s every `every` seconds (first at `every`), in directions
+  drawn from the episode's own seed: the same kicks for every method."""
+  period = int(round(every / control_timestep))
+  random = np.random.RandomState(seed)
+  angles = {}
+
+  def kick(env, step):
+    if step and step % period == 0:
+      if step not in angles:
+        angles[step] = random.uniform(-np.pi, np.pi)
+      physics = env.physics
+      physics.data.qvel[:2] += speed * _unit(angles[step])
+      # The velocity stage (sensors, the step's first mj_step2) then sees the kicked velocity.
+      mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+  return kick
 
 
 def _carrot(heading, distance, change_step=None, turn=0.0, stop=False):
@@ -129,6 +156,10 @@ def episodes_of(name, episodes, seed, control_timestep):
             for a in protocol.directions for _ in range(per)]
   if protocol.jumps:
     return [(kwargs, _jumps(protocol.jumps, control_timestep, [seed, i, 1]), None)
+            for i in range(episodes)]
+  if protocol.push_speed:
+    return [(kwargs, _pushes(protocol.push_speed, protocol.push_every, control_timestep,
+                             [seed, i, 2]), None)
             for i in range(episodes)]
   return [(kwargs, None, None)] * episodes
 

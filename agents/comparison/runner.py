@@ -202,8 +202,8 @@ def table(results, costs, names=None):
   lines = ['| method | train success | train final dist (m) | train time to reach (s) | '
            'train path eff. | far success | compass success | moving success | fall rate (all '
            'goto rows) | heading speed (m/s) | heading error (deg) | turn falls | turn recovery '
-           '(s) | stand within 2 s | cost (us/step) |',
-           '|' + '---|' * 15]
+           '(s) | stand within 2 s | push success | push falls | cost (us/step) |',
+           '|' + '---|' * 17]
   for method, rows in results.items():
     goto = [rows[r] for r in GOTO_ROWS if r in rows]
     falls = (sum(m['fall_rate'] * m['episodes'] for m in goto) / sum(m['episodes'] for m in goto)
@@ -217,7 +217,8 @@ def table(results, costs, names=None):
         fmt(falls, '.1%'), fmt(get('headings', 'mean_speed')),
         fmt(get('headings', 'mean_heading_error_deg'), '.1f'),
         fmt(get('turn', 'fall_rate'), '.1%'), fmt(get('turn', 'mean_recovery_time')),
-        fmt(get('stand', 'stand_rate'), '.0%'), fmt(costs.get(method), '.0f')]) + ' |')
+        fmt(get('stand', 'stand_rate'), '.0%'), fmt(get('push', 'success_rate'), '.0%'),
+        fmt(get('push', 'fall_rate'), '.1%'), fmt(costs.get(method), '.0f')]) + ' |')
   return '\n'.join(lines)
 
 
@@ -240,8 +241,9 @@ class ResultStore:
                      json.dumps(dict(summary, plot_records=_plot_records(records))) + '\n')
     files.write_text(self.path(method), json.dumps(summary, indent=2) + '\n')
 
-  def saved(self, method, digest, episodes):
-    """The saved results of `method` if they are for this policy file, seed and episode count."""
+  def saved(self, method, digest, episodes, rows=protocols.ROWS):
+    """The saved results of `method` if they are for this policy file, seed, episode count and
+    `rows`."""
     try:
       with open(self.path(method, '.records.json')) as f:
         saved = json.load(f)
@@ -249,7 +251,7 @@ class ResultStore:
       return None
     same = (saved.get('policy_sha256') == digest and saved.get('seed') == self._seed and
             saved.get('episodes_per_row') == episodes and
-            set(saved['rows']) == set(protocols.ROWS))
+            set(saved['rows']) == set(rows))
     return saved if same else None
 
 

@@ -497,7 +497,9 @@ def test_run_fine_tunes_a_primitive_from_the_pool(tmp_path, pool_file):
       os.path.join(PLAIN_PRIMITIVES, 'walk_neg_x.pt'))
   for args, message in ((['--task=goto', '--start_states=x.npz'], 'for the walk tasks'),
                         (['--start_probability=0.3'], 'needs --start_states'),
-                        (['--task=goto', '--fall_cost=5'], 'for the walk tasks'),
+                        (['--task=goto', '--fall_cost=5'], 'for the walk and joystick tasks'),
+                        (['--task=walk', '--curriculum=warm_start'], 'for the joystick tasks'),
+                        (['--task=goto', '--push_speed=1'], 'for the joystick tasks'),
                         (['--fall_cost=-5'], 'must be >= 0'),
                         (['--init_log_std=-1'], 'needs --init_policy'),
                         (['--agent=sac', f'--init_policy={pool_file[0]}'], 'is for the agents')):

@@ -165,3 +165,82 @@ def test_set_command_refuses_bad_velocities():
 def test_an_infinite_change_interval_keeps_the_first_command():
   commands = _commands(_env(seed=5, change_interval=float('inf'), time_limit=1000), 400)
   assert len(np.unique(commands, axis=0)) == 1
+
+
+def _draws(task, count):
+  """The speeds of `count` commands the task draws."""
+  speeds = []
+  for _ in range(count):
+    task._draw_command()  # pylint: disable=protected-access
+    speeds.append(np.linalg.norm(task.velocity_command))
+  return np.array(speeds)
+
+
+def test_a_curriculum_starts_on_its_first_stage_and_moves_on_by_stage():
+  env = _env(seed=6, curriculum='warm_start')
+  task = env.task
+  assert task.stage == 0 and len(task.stages) == 3
+  # Stage 0 is what a walker along a heading knows: every command at full speed.
+  np.testing.assert_allclose(_draws(task, 300), _TOP)
+  assert task.push_speed == 0
+  task.set_stage(1)  # The task's own distribution: stands, lower speeds, full speed.
+  speeds = _draws(task, 3000)
+  assert abs(np.mean(speeds == 0) - 0.15) < 0.03  # 3000 draws: std 0.0065.
+  assert abs(np.mean(np.isclose(speeds, _TOP)) - 0.45) < 0.04
+  between = speeds[(speeds > 0) & ~np.isclose(speeds, _TOP)]
+  assert abs(np.mean(between) - _TOP / 2) < 0.15  # Uniform in [0, top]: std 0.035.
+  task.set_stage(2)
+  assert task.push_speed == 1.0
+  task.set_stage(0)
+  assert task.push_speed == 0
+
+
+def test_a_stage_sets_over_the_arguments_the_task_was_built_with():
+  env = _env(stand_probability=0.5, full_speed_probability=0.0,
+             curriculum=((0, {'stand_probability': 0.0}), (10, {})))
+  assert np.all(_draws(env.task, 200) > 0)
+  env.task.set_stage(1)
+  assert abs(np.mean(_draws(env.task, 2000) == 0) - 0.5) < 0.05
+
+
+def test_the_stage_of_a_step_count_is_the_last_one_started():
+  stages = ((0, {}), (100, {}), (250, {}))
+  got = [locogen_suite.locogen_ant.curriculum_stage(stages, s) for s in (0, 99, 100, 249, 250, 10**9)]
+  assert got == [0, 0, 1, 1, 2, 2]
+  assert locogen_suite.locogen_ant.curriculum_stage(None, 5000) == 0
+  starts = [start for start, _ in locogen_suite.locogen_ant.CURRICULA['warm_start']]
+  assert locogen_suite.locogen_ant.curriculum_stage('warm_start', starts[-1] - 1) == 1
+
+
+@pytest.mark.parametrize('curriculum,message', [
+    ('gentle', "Unknown curriculum 'gentle'"),
+    (((5, {}),), 'the first at 0'),
+    (((0, {}), (0, {})), 'rising'),
+    (((0, {}), (10.5, {})), 'whole step counts'),
+    (((0, {'top_speed': 2.0}),), r"sets \['top_speed'\]"),
+    (((0, {}), (10, {'push_speed': -1.0})), 'stage 1: push_speed must be >= 0'),
+    (3, 'curriculum must be a name or'),
+])
+def test_bad_curricula_are_refused_when_the_task_is_built(curriculum, message):
+  with pytest.raises(ValueError, match=message):
+    _env(curriculum=curriculum)
+
+
+def test_set_stage_refuses_stages_it_does_not_have():
+  with pytest.raises(ValueError, match='no curriculum'):
+    _env().task.set_stage(1)
+  with pytest.raises(ValueError, match=r'stage must be in \[0, 3\)'):
+    _env(curriculum='warm_start').task.set_stage(3)
+
+
+def test_push_directions_fill_the_circle_at_the_mean_interval():
+  task = _env(seed=7, push_speed=0.8, push_interval=0.5).task
+  kicks = [task.draw_push() for _ in range(20000)]
+  drawn = np.array([k for k in kicks if k is not None])
+  # A kick every 0.5 s is one in 10 control steps: 2000 +- 42 of 20000.
+  assert abs(len(drawn) - 2000) < 200
+  np.testing.assert_allclose(np.linalg.norm(drawn, axis=1), 0.8)
+  angles = np.arctan2(drawn[:, 1], drawn[:, 0])
+  counts, _ = np.histogram(angles, bins=8, range=(-np.pi, np.pi))
+  assert counts.min() > 0.7 * len(drawn) / 8  # Every octant, about evenly (std 5 % each).
+  assert abs(np.mean(np.cos(angles))) < 0.07 and abs(np.mean(np.sin(angles))) < 0.07

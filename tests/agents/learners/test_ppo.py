@@ -129,3 +129,39 @@ def test_ppo_learns_reach_far_beyond_random():
   # A random policy scores about 9.5 of 20; moving to the target and staying scores about 19.
   assert random_return < 11
   assert learned_return > 17, (random_return, learned_return)
+
+
+def _state(module):
+  return {k: v.clone() for k, v in module.state_dict().items()}
+
+
+def test_the_value_warmup_fits_the_critic_and_leaves_the_policy_as_it_was():
+  # 8,000 steps of 8 environments x 32 steps a rollout: 31 updates, the first 10 the critic's.
+  learner, _ = _reach_learner(value_warmup_updates=10)
+  start_policy, start_value = _state(learner.policy), _state(learner.value)
+  torch.manual_seed(0)
+  learner, adder = _reach_learner(value_warmup_updates=10)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+  logged, policies_seen = [], []
+
+  def on_update(metrics):
+    logged.append(metrics)
+    policies_seen.append(_state(learner.policy))
+
+  agent = agent_lib.Agent(actor, learner, adder, on_update=on_update)
+  environment_loop.EnvironmentLoop(vector_env.batched(fake_envs.make_reach, 8), agent).run(
+      num_steps=8_000)
+  assert [m['value_warmup'] for m in logged[:11]] == [1.0] * 10 + [0.0]
+  for state in policies_seen[:10]:  # Weights, log-std and observation statistics alike.
+    for name, value in state.items():
+      torch.testing.assert_close(value, start_policy[name], rtol=0, atol=0, msg=name)
+  assert any(not torch.equal(policies_seen[-1][k], start_policy[k]) for k in start_policy)
+  assert any(not torch.equal(v, start_value[k]) for k, v in _state(learner.value).items())
+  # The critic learns in the warm-up: the first fit explains more of the returns than none.
+  assert logged[9]['explained_variance'] > logged[0]['explained_variance']
+
+
+def test_a_negative_value_warmup_is_refused():
+  with pytest.raises(ValueError, match='value_warmup_updates'):
+    _reach_learner(value_warmup_updates=-1)
