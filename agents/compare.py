@@ -155,6 +155,10 @@ def main(argv):
     extra['1 primitive, torch (load_policy)'] = runner.runtime_cost(reference, domain=FLAGS.domain)
     extra.update(runner.stacking_costs(primitive_paths, domain=FLAGS.domain))
   markdown = runner.table(results, costs, names)
+  best = runner.best_goto_controller(results, exclude=(PLANNER,))
+  if best is not None:
+    markdown += (f'\n\nBest learned goto controller (the fewest goto falls among those within 2 '
+                 f'points of the best success on every goto row): {names[best]}.')
   if extra:
     markdown += '\n\nRuntime cost per control step for reference: ' + '; '.join(
         f'{label} {cost:.0f} us' for label, cost in extra.items()) + '.'

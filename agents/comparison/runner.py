@@ -191,6 +191,30 @@ def stacking_costs(primitive_paths, calls=2000, domain='locogen_ant'):
   return costs
 
 
+def goto_fall_rate(rows):
+  """The fall rate over a method's goto rows (train, far, compass, moving), or None."""
+  goto = [rows[r] for r in GOTO_ROWS if r in rows]
+  if not goto:
+    return None
+  return sum(m['fall_rate'] * m['episodes'] for m in goto) / sum(m['episodes'] for m in goto)
+
+
+def best_goto_controller(results, exclude=(), margin=0.02):
+  """The controller README's quickstart shows: among those within `margin` (2 points) of the
+  best success on every goto row, the one with the fewest falls over the goto rows (then the
+  higher mean success). `exclude` leaves some out (the planner, which is not learned); None if
+  no controller has every goto row."""
+  candidates = {m: rows for m, rows in results.items()
+                if m not in exclude and all(r in rows for r in GOTO_ROWS)}
+  if not candidates:
+    return None
+  best = {r: max(rows[r]['success_rate'] for rows in candidates.values()) for r in GOTO_ROWS}
+  close = [m for m, rows in candidates.items()
+           if all(rows[r]['success_rate'] >= best[r] - margin - 1e-12 for r in GOTO_ROWS)]
+  return min(close, key=lambda m: (goto_fall_rate(candidates[m]),
+                                   -np.mean([candidates[m][r]['success_rate'] for r in GOTO_ROWS])))
+
+
 def fmt(value, spec='.2f'):
   return '-' if value is None or (isinstance(value, float) and math.isnan(value)) else \
       format(value, spec)
@@ -205,9 +229,7 @@ def table(results, costs, names=None):
            '(s) | stand within 2 s | push success | push falls | cost (us/step) |',
            '|' + '---|' * 17]
   for method, rows in results.items():
-    goto = [rows[r] for r in GOTO_ROWS if r in rows]
-    falls = (sum(m['fall_rate'] * m['episodes'] for m in goto) / sum(m['episodes'] for m in goto)
-             if goto else None)
+    falls = goto_fall_rate(rows)
     get = lambda row, key: rows.get(row, {}).get(key)
     lines.append('| ' + ' | '.join([
         names.get(method, method), fmt(get('train', 'success_rate'), '.0%'),

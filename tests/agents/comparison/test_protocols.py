@@ -66,3 +66,38 @@ def test_change_metrics_measure_recovery_and_stopping():
   assert metrics['final_speed'] == pytest.approx(0.0)
   walking = np.stack([2 * t, 0 * t], 1)
   assert protocols.change_metrics(walking, stand, 0.0, dt)['stop_time'] is None
+
+
+def _kicks(before_step, steps=200):
+  """The velocity change each step's `before_step` made, on a goto episode at rest."""
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
+  env.reset()
+  kicks = {}
+  for step in range(steps):
+    env.physics.data.qvel[:] = 0.0
+    before_step(env, step)
+    velocity = env.physics.data.qvel[:2].copy()
+    if np.any(velocity):
+      kicks[step] = velocity
+      # The observation the policy then sees holds the kick (the sensors were recomputed).
+      local = env.task.get_observation(env.physics)['torso_velocity']
+      assert np.linalg.norm(local[:2]) == pytest.approx(1.0, abs=1e-6)
+  return kicks
+
+
+def test_the_push_row_kicks_by_1_m_s_every_2_s_the_same_for_every_method():
+  episodes = protocols.episodes_of('push', 100, 0, 0.05)
+  assert len(episodes) == 100 and 'push' not in [
+      row for row in protocols.ROWS if protocols.get(row).goto_rows]
+  first = _kicks(episodes[0][1])
+  assert sorted(first) == [40, 80, 120, 160]  # Every 2 s, none at the start.
+  np.testing.assert_allclose(np.linalg.norm(list(first.values()), axis=1), 1.0)
+  again = _kicks(protocols.episodes_of('push', 100, 0, 0.05)[0][1])
+  for step, velocity in first.items():
+    np.testing.assert_array_equal(again[step], velocity)  # Another method: the same kicks.
+  other = _kicks(episodes[1][1])
+  assert not np.allclose(other[40], first[40])  # Each episode draws its own directions.
+  angles = [math.atan2(v[1], v[0]) for i in range(0, 100, 4)
+            for v in _kicks(episodes[i][1], 41).values()]
+  counts, _ = np.histogram(angles, bins=4, range=(-np.pi, np.pi))
+  assert counts.min() >= 2  # 25 kicks: every quadrant (a quadrant empty: p < 0.1 %).

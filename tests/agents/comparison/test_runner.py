@@ -1,0 +1,34 @@
+"""agents/comparison/runner.py: the goto rows' fall rate and the rule that picks the best learned
+goto controller."""
+
+import pytest
+
+from agents.comparison import runner
+
+
+def _rows(train, far, compass, moving, falls=(0, 0, 0, 0), episodes=100):
+  return {row: {'success_rate': success, 'fall_rate': fall, 'episodes': episodes}
+          for row, success, fall in zip(('train', 'far', 'compass', 'moving'),
+                                        (train, far, compass, moving), falls)}
+
+
+def test_the_goto_fall_rate_weighs_each_row_by_its_episodes():
+  rows = _rows(1, 1, 1, 1, falls=(0.1, 0.0, 0.0, 0.0))
+  rows['train']['episodes'] = 300
+  assert runner.goto_fall_rate(rows) == pytest.approx(30 / 600)
+  assert runner.goto_fall_rate({'headings': {'fall_rate': 1.0, 'episodes': 5}}) is None
+
+
+def test_the_best_goto_controller_has_the_fewest_falls_within_2_points_on_every_row():
+  results = {
+      'best_success': _rows(0.99, 0.99, 0.99, 0.95, falls=(0.02, 0.02, 0.02, 0.02)),
+      'close_and_safe': _rows(0.97, 0.98, 0.99, 0.93, falls=(0.0, 0.01, 0.0, 0.0)),
+      'safest_but_far_off': _rows(0.90, 0.99, 0.99, 0.95, falls=(0, 0, 0, 0)),
+      'mpc': _rows(1, 1, 1, 1),
+  }
+  assert runner.best_goto_controller(results, exclude=('mpc',)) == 'close_and_safe'
+  assert runner.best_goto_controller(results) == 'mpc'
+  # 3 points off on one row is out.
+  results['close_and_safe']['train']['success_rate'] = 0.96
+  assert runner.best_goto_controller(results, exclude=('mpc',)) == 'best_success'
+  assert runner.best_goto_controller({'partial': {'train': results['mpc']['train']}}) is None
