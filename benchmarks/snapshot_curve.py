@@ -1,17 +1,19 @@
 r"""The learning curve of a joystick run on goto: success, speed and falls against steps and time.
 
   python benchmarks/snapshot_curve.py --snapshots=runs/joystick_snapshots \
-      [--episodes=20] [--out=results/joystick/curve]
+      [--episodes=20] [--out=results/joystick/curve] [--learner_log=RUN/learner.csv]
 
 --snapshots holds copies of a run's policy.pt taken while it trained, each named
-policy_uUPDATES_WALLs.pt (runs/snapshot.sh in README's recipe names them so). Each is driven on
-goto through `policies.GoalVelocity` (agents/command_to_goto.py) and run on compare's rows
-`train` (--episodes goals) and `headings` (one episode per heading), the same seeded episodes for
-every snapshot. It writes OUT.json and OUT.png: goto success, mean heading speed and the fall
-rate over both rows, against environment steps and against wall time. Snapshots already in
+policy_uUPDATES_WALLs.pt (benchmarks/snapshot.sh names them so). Each is driven on goto through
+`policies.GoalVelocity` (agents/command_to_goto.py) and run on compare's rows `train` (--episodes
+goals), `headings` and `stand` (one episode per heading), the same seeded episodes for every
+snapshot. It writes OUT.json and OUT.png: goto success, mean heading speed, the stand rate and
+the fall rate over the three rows, against environment steps and against wall time; with
+--learner_log, the curriculum's stage starts (its `stage` column) are drawn as dashed lines. Snapshots already in
 OUT.json with the same --episodes are not run again, so it can follow a run that is still going.
 """
 
+import csv
 import json
 import multiprocessing as mp
 import os
@@ -34,6 +36,8 @@ flags.DEFINE_integer('steps_per_update', 64 * 64, 'Environment steps per learner
                      'rollout_length x num_envs).', lower_bound=1)
 flags.DEFINE_string('out', 'results/joystick/curve', 'Path of OUT.json and OUT.png, no suffix.')
 flags.DEFINE_integer('workers', 2, 'Processes.', lower_bound=1)
+flags.DEFINE_string('learner_log', None, 'Optional: the run\'s learner.csv, whose stage column '
+                    'marks where each curriculum stage began.')
 FLAGS = flags.FLAGS
 
 _NAME = re.compile(r'policy_u(\d+)_(\d+)s\.pt$')
@@ -46,26 +50,43 @@ def _point(args):
     command_to_goto.write(path, goto)
     train, _ = runner.run_row(goto, 'train', episodes, seed=0)
     headings, _ = runner.run_row(goto, 'headings', 24, seed=0)
-  falls = (train['fall_rate'] * train['episodes'] + headings['fall_rate'] * headings['episodes'])
+    stand, _ = runner.run_row(goto, 'stand', 24, seed=0)
+  rows = (train, headings, stand)
+  falls = sum(r['fall_rate'] * r['episodes'] for r in rows) / sum(r['episodes'] for r in rows)
   return {'success': train['success_rate'], 'heading_speed': headings['mean_speed'],
-          'fall_rate': falls / (train['episodes'] + headings['episodes'])}
+          'stand_rate': stand['stand_rate'], 'fall_rate': falls}
 
 
-def _plot(points, path):
+def _stage_starts(path):
+  """[(steps, wall seconds, stage)] where the log's stage column changes."""
+  with open(path) as f:
+    rows = list(csv.DictReader(f))
+  starts, stage = [], None
+  for row in rows:
+    if row.get('stage') not in (None, '') and int(float(row['stage'])) != stage:
+      stage = int(float(row['stage']))
+      starts.append((int(float(row['steps'])), float(row['wall_seconds']), stage))
+  return starts[1:]
+
+
+def _plot(points, path, stage_starts=()):
   import matplotlib  # pylint: disable=g-import-not-at-top
   matplotlib.use('Agg')
   import matplotlib.pyplot as plt  # pylint: disable=g-import-not-at-top
-  fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharey='col')
+  fig, axes = plt.subplots(2, 4, figsize=(15, 6), sharey='col')
   for row, (x_key, x_label, scale) in enumerate((('steps', 'environment steps (M)', 1e-6),
                                                  ('wall_seconds', 'wall time (min)', 1 / 60))):
     x = [p[x_key] * scale for p in points]
-    for ax, key, label in zip(axes[row], ('success', 'heading_speed', 'fall_rate'),
+    for ax, key, label in zip(axes[row], ('success', 'heading_speed', 'stand_rate', 'fall_rate'),
                               ('goto success (train row)', 'heading speed (m/s)',
-                               'falls (train + headings)')):
-      ax.plot(x, [p[key] for p in points], 'o-')
+                               'still within 2 s (stand row)', 'falls (train, headings, stand)')):
+      ax.plot(x, [p.get(key, float('nan')) for p in points], 'o-')
+      for start in stage_starts:
+        ax.axvline(start[row] * scale, color='grey', ls='--', lw=0.8)
       ax.set(xlabel=x_label, title=label if row == 0 else None)
       ax.grid(alpha=0.3)
-  fig.suptitle('joystick PPO run, snapshots driven on goto by velocity')
+  fig.suptitle('joystick PPO run, snapshots driven on goto by velocity' +
+               (' (dashed: curriculum stages)' if stage_starts else ''))
   fig.tight_layout()
   with tempfile.NamedTemporaryFile(suffix='.png', dir=os.path.dirname(path) or '.',
                                    delete=False) as f:
@@ -83,7 +104,8 @@ def main(argv):
     sys.exit(f'error: no policy_uUPDATES_WALLs.pt files in {FLAGS.snapshots}.')
   try:
     with open(FLAGS.out + '.json') as f:
-      done = {p['snapshot']: p for p in json.load(f) if p.get('episodes') == FLAGS.episodes}
+      done = {p['snapshot']: p for p in json.load(f)
+              if p.get('episodes') == FLAGS.episodes and 'stand_rate' in p}
   except (OSError, ValueError):
     done = {}
   todo = [(path, FLAGS.episodes) for _, _, path in snapshots
@@ -97,11 +119,12 @@ def main(argv):
                                      wall_seconds=wall, snapshot=name, episodes=FLAGS.episodes)
       points.append(point)
       print(f'{point["steps"] / 1e6:5.1f}M steps {wall / 60:5.1f} min: success '
-            f'{point["success"]:.0%}  speed {point["heading_speed"]:.2f} m/s  falls '
-            f'{point["fall_rate"]:.1%}', flush=True)
+            f'{point["success"]:.0%}  speed {point["heading_speed"]:.2f} m/s  stand '
+            f'{point["stand_rate"]:.0%}  falls {point["fall_rate"]:.1%}', flush=True)
   os.makedirs(os.path.dirname(FLAGS.out) or '.', exist_ok=True)
   files.write_text(FLAGS.out + '.json', json.dumps(points, indent=2) + '\n')
-  _plot(points, FLAGS.out + '.png')
+  _plot(points, FLAGS.out + '.png',
+        _stage_starts(FLAGS.learner_log) if FLAGS.learner_log else ())
   print(f'wrote {FLAGS.out}.json and {FLAGS.out}.png')
 
 
