@@ -54,6 +54,25 @@ class PPOConfig:
   value_warmup_updates: int = 0
 
 
+def clipped_surrogate(log_prob, old_log_prob, advantage, clip_epsilon):
+  """L_clip = -mean(min(ratio * A, clip(ratio, 1 - eps, 1 + eps) * A)); returns it with the
+  ratio and its log, which the KL estimate and the clip fraction read."""
+  log_ratio = log_prob - old_log_prob
+  ratio = log_ratio.exp()
+  clipped = ratio.clamp(1 - clip_epsilon, 1 + clip_epsilon)
+  return -torch.min(ratio * advantage, clipped * advantage).mean(), ratio, log_ratio
+
+
+def value_loss(value, target):
+  """L_value = 0.5 * mean((V(s) - R)^2)."""
+  return 0.5 * (value - target).pow(2).mean()
+
+
+def total_loss(policy_loss, value_loss_, entropy, config):
+  """L = L_clip + c_v * L_value - c_e * entropy: the entropy bonus lowers the loss."""
+  return policy_loss + config.value_cost * value_loss_ - config.entropy_cost * entropy
+
+
 class PPOLearner(on_policy.OnPolicyLearner):
   """Runs `num_epochs` passes of minibatch PPO over each rollout."""
 
@@ -91,16 +110,15 @@ class PPOLearner(on_policy.OnPolicyLearner):
         advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
 
         distribution = self.policy.distribution(obs)
-        log_ratio = distribution.log_prob(action).sum(-1) - samples['log_prob'][index]
-        ratio = log_ratio.exp()
-        clipped = ratio.clamp(1 - config.clip_epsilon, 1 + config.clip_epsilon)
-        policy_loss = -torch.min(ratio * advantage, clipped * advantage).mean()
-        value_loss = 0.5 * (self.value(obs) - samples['return'][index]).pow(2).mean()
+        policy_loss, ratio, log_ratio = clipped_surrogate(
+            distribution.log_prob(action).sum(-1), samples['log_prob'][index], advantage,
+            config.clip_epsilon)
+        critic_loss = value_loss(self.value(obs), samples['return'][index])
         entropy = distribution.entropy().sum(-1).mean()
         if warming_up:
-          loss = config.value_cost * value_loss
+          loss = config.value_cost * critic_loss
         else:
-          loss = policy_loss + config.value_cost * value_loss - config.entropy_cost * entropy
+          loss = total_loss(policy_loss, critic_loss, entropy, config)
         policy_norm, _ = self._clip_and_step(loss, config.max_grad_norm)
         if config.min_action_std:
           with torch.no_grad():
@@ -113,7 +131,7 @@ class PPOLearner(on_policy.OnPolicyLearner):
         if config.target_kl:
           self._adapt_learning_rate(approx_kl)
         sums['policy_loss'] += policy_loss.item()
-        sums['value_loss'] += value_loss.item()
+        sums['value_loss'] += critic_loss.item()
         sums['entropy'] += entropy.item()
         sums['policy_grad_norm'] += policy_norm
         count += 1

@@ -25,6 +25,12 @@ class ReinforceConfig:
   batch_size: int = 50_000  # Environment steps per update, over all environments.
 
 
+def policy_gradient_loss(log_prob, advantage):
+  """L_pi = -mean(log pi(a|s) * A), with A normalised to mean 0 and std 1 over the batch."""
+  advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
+  return -(log_prob * advantage).mean()
+
+
 class ReinforceLearner(on_policy.OnPolicyLearner):
 
   def __init__(self, network_config, dataset, config=ReinforceConfig(), seed=0,
@@ -38,11 +44,9 @@ class ReinforceLearner(on_policy.OnPolicyLearner):
     """One update on `rollout` (agent.OverlappingAgent takes it); None: the dataset's."""
     samples = self._prepare(rollout)
     self.policy.train()
-    advantage = samples['advantage']
-    advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
     log_prob = self.policy.distribution(samples['observation']).log_prob(
         samples['action']).sum(-1)
-    policy_loss = -(log_prob * advantage).mean()
+    policy_loss = policy_gradient_loss(log_prob, samples['advantage'])
     policy_norm, _ = self._clip_and_step(policy_loss, self.config.max_grad_norm)
 
     n = samples['action'].shape[0]

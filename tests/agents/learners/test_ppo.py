@@ -165,3 +165,49 @@ def test_the_value_warmup_fits_the_critic_and_leaves_the_policy_as_it_was():
 def test_a_negative_value_warmup_is_refused():
   with pytest.raises(ValueError, match='value_warmup_updates'):
     _reach_learner(value_warmup_updates=-1)
+
+
+def test_the_clipped_surrogate_of_a_hand_worked_case():
+  # Ratios e^0.5 = 1.65, e^-0.5 = 0.61, 1.1 and 1; advantages +2, +1, -1, -3; epsilon 0.2.
+  log_prob = torch.tensor([0.5, -0.5, np.log(1.1), 0.0])
+  advantage = torch.tensor([2.0, 1.0, -1.0, -3.0])
+  loss, ratio, log_ratio = ppo.clipped_surrogate(log_prob, torch.zeros(4), advantage, 0.2)
+  # min(r A, clip(r) A) per sample: the clip caps the gain of a positive advantage at 1.2 A and
+  # never lifts a ratio below 1 - eps (the unclipped r A is lower): 2.4, 0.607, -1.1, -3.
+  expected = -np.mean([1.2 * 2.0, np.exp(-0.5) * 1.0, -1.1, -3.0])
+  assert float(loss) == pytest.approx(expected, rel=1e-6)
+  torch.testing.assert_close(log_ratio, log_prob)
+  torch.testing.assert_close(ratio, log_prob.exp())
+  # A ratio below 1 - eps with a negative advantage is held at 1 - eps: the loss takes 0.8.
+  low, _, _ = ppo.clipped_surrogate(torch.tensor([np.log(0.5)]), torch.zeros(1),
+                                    torch.tensor([-1.0]), 0.2)
+  assert float(low) == pytest.approx(0.8, rel=1e-6)  # -min(-0.5, -0.8).
+
+
+def test_the_value_loss_and_the_entropy_bonus_of_a_hand_worked_case():
+  assert float(ppo.value_loss(torch.tensor([1.0, 3.0]), torch.tensor([2.0, 0.0]))) == (
+      pytest.approx(0.5 * (1 + 9) / 2))
+  config = ppo.PPOConfig(value_cost=0.5, entropy_cost=0.1)
+  total = ppo.total_loss(torch.tensor(1.0), torch.tensor(4.0), torch.tensor(2.0), config)
+  assert float(total) == pytest.approx(1.0 + 0.5 * 4.0 - 0.1 * 2.0)  # More entropy: less loss.
+
+
+def _log_std_after_one_update(entropy_cost):
+  learner, _ = _reach_learner(entropy_cost=entropy_cost, num_epochs=1, num_minibatches=1)
+  rng = np.random.RandomState(0)
+  rollout = {'observation': rng.normal(size=(4, 2, 2)).astype(np.float32),
+             'action': rng.normal(size=(4, 2, 1)).astype(np.float32),
+             'log_prob': np.full((4, 2), -1.0, np.float32),
+             'reward': rng.uniform(size=(4, 2)).astype(np.float32),
+             'discount': np.ones((4, 2), np.float32), 'next_last': np.zeros((4, 2), np.float32),
+             'valid': np.ones((4, 2), np.float32),
+             'bootstrap_observation': {'state': np.zeros((2, 2), np.float32)}}
+  learner.step(rollout)
+  return float(learner.policy.log_std.detach().mean())
+
+
+def test_the_entropy_bonus_widens_the_policy():
+  # d entropy / d log_std is 1 per dimension: a bonus of 100 outweighs the rest of the loss, so
+  # Adam's first step (the learning rate, 1e-3, along the gradient's sign) raises the log-std.
+  start = float(_reach_learner()[0].policy.log_std.detach().mean())
+  assert _log_std_after_one_update(100.0) == pytest.approx(start + 1e-3, abs=2e-4)

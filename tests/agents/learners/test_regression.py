@@ -1,5 +1,6 @@
 """agents/learners/regression.py: regression fits its targets."""
 
+import pytest
 import torch
 
 from agents import networks
@@ -39,3 +40,23 @@ def test_clipped_regression_fits_the_action_taken_and_can_keep_the_normaliser():
   loss = regression.regress(policy, inputs.numpy(), torch.full((500, 2), 0.5).numpy(),
                             epochs=60, batch_size=100, learning_rate=3e-3, clipped=True)
   assert loss < 0.01, loss
+
+
+def test_the_loss_is_the_summed_squared_error_per_sample_of_a_hand_worked_case():
+  policy = networks.GaussianPolicy(networks.NetworkConfig(('x',), 3, 2, hidden=(8,)))
+  with torch.no_grad():  # A constant mean of (0.5, -1): the loss is known whatever the inputs.
+    policy.mean.out.weight.zero_()
+    policy.mean.out.bias.copy_(torch.tensor([0.5, -1.0]))
+  targets = torch.tensor([[1.5, -1.0], [0.5, 1.0], [-0.5, 0.0], [0.5, -1.0]])
+  # Per sample: 1, 4, 1 + 1, 0; the mean is 7 / 4. lr 0 leaves the policy as it is.
+  loss = regression.regress(policy, torch.randn(4, 3).numpy(), targets.numpy(), epochs=1,
+                            batch_size=4, learning_rate=0.0, update_normalizer=False)
+  assert loss == pytest.approx(7 / 4, rel=1e-6)
+  # The clipped fit scores the action taken: a mean of 3 acts as 1.
+  with torch.no_grad():
+    policy.mean.out.bias.copy_(torch.tensor([3.0, -1.0]))
+  clipped = regression.regress(policy, torch.randn(4, 3).numpy(), targets.numpy(), epochs=1,
+                               batch_size=4, learning_rate=0.0, update_normalizer=False,
+                               clipped=True)
+  # Errors of (1, -1): 0.25, 0.25 + 4, 2.25 + 1, 0.25; the mean is 8 / 4.
+  assert clipped == pytest.approx(8 / 4, rel=1e-6)

@@ -1,5 +1,6 @@
 """agents/learners/reinforce.py: REINFORCE learns the reach task far beyond random."""
 
+import pytest
 import torch
 
 from agents import actors
@@ -28,3 +29,14 @@ def test_reinforce_learns_reach_far_beyond_random():
   assert learner.num_updates == 26
   # Random scores about 9.5 of 20; three seeds reached 17.6 to 18.5.
   assert _mean_return(policies.PolicyFunction(learner.policy, {})) > 15
+
+
+def test_the_policy_gradient_loss_of_a_hand_worked_case():
+  # Advantages 1, 2, 3 normalise to -1, 0, 1 (std 1): L = -mean(-1 * -1 + 0 + -3 * 1) = 2 / 3.
+  loss = reinforce.policy_gradient_loss(torch.tensor([-1.0, -2.0, -3.0]),
+                                        torch.tensor([1.0, 2.0, 3.0]))
+  assert float(loss) == pytest.approx(2 / 3, rel=1e-6)
+  # Raising the log-probability of the better action lowers the loss.
+  better = reinforce.policy_gradient_loss(torch.tensor([-1.0, -2.0, -2.5]),
+                                          torch.tensor([1.0, 2.0, 3.0]))
+  assert float(better) < float(loss)

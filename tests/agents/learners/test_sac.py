@@ -237,3 +237,33 @@ def test_agent_runs_in_the_environment_loop_and_learns_after_warmup():
   # The actor acts with the learner's latest weights.
   for name, value in actor._policy.state_dict().items():  # pylint: disable=protected-access
     torch.testing.assert_close(value, learner.policy.state_dict()[name])
+
+
+def _constant_table(discount, reward=0.7, n=96):
+  rng = np.random.default_rng(3)
+  table = replay.ReplayTable(1000, 3, 2)
+  table.add(replay.Transitions(
+      rng.normal(size=(n, 3)).astype(np.float32), rng.uniform(-1, 1, (n, 2)).astype(np.float32),
+      np.full(n, reward, np.float32), np.full(n, discount, np.float32),
+      rng.normal(size=(n, 3)).astype(np.float32)))
+  return table
+
+
+def test_the_target_of_a_fall_is_the_reward_and_a_time_limit_bootstraps():
+  # A fall is stored with discount 0: the target is the (scaled) reward, nothing after it.
+  learner, _ = _filled_learner(table=_constant_table(0.0), reward_scale=2.0)
+  metrics = learner.step()
+  assert metrics['target_q'] == pytest.approx(2.0 * 0.7, rel=1e-6)
+  # A time limit keeps discount 1: the target adds gamma times the next state's soft value.
+  learner, table = _filled_learner(table=_constant_table(1.0), reward_scale=2.0)
+  metrics = learner.step()
+  # The next states' soft values, after the step (Polyak's tau of 0.005 moved the critics little).
+  with torch.no_grad():
+    s_next = learner.policy.normalizer(torch.from_numpy(table.newest(96)['next_observation']))
+    action, log_prob = learner.policy.sample_features(s_next, torch.randn(96, 2))
+    soft = (learner.target_critic(s_next, action).amin(0)
+            - learner.log_alpha.exp() * log_prob)
+  bootstrap = metrics['target_q'] - 2.0 * 0.7
+  # The sampled batch and noise differ from this estimate's, so compare with its spread.
+  assert abs(bootstrap - 0.99 * float(soft.mean())) < 4 * float(soft.std()) + 1e-3
+  assert abs(bootstrap) > 1e-3
