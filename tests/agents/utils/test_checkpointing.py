@@ -88,3 +88,29 @@ def test_content_hash_is_of_the_content_not_the_archive(tmp_path):
       dict(state, steps=3.0))  # 3 and 3.0 are different content.
   with pytest.raises(TypeError, match='Cannot store'):
     checkpointing.save({'x': object()}, a)
+
+
+def _rewrite(path, change):
+  """Rewrites the file at `path` with `change(state)` applied, keeping its stored hash and mark
+  as they were: what a bit flip in a weight, or an edit by hand, leaves behind."""
+  state = torch.load(path, weights_only=True)
+  stored = {k: state.pop(k) for k in (checkpointing.MARK_KEY, checkpointing.HASH_KEY)}
+  change(state)
+  torch.save({checkpointing.MARK_KEY: stored[checkpointing.MARK_KEY], **state,
+              checkpointing.HASH_KEY: stored[checkpointing.HASH_KEY]}, path)
+
+
+@pytest.mark.parametrize('change', [
+    lambda state: state['weights'].__setitem__(2, 2.5),  # One weight, one value.
+    lambda state: state.__setitem__('steps', 4),
+    lambda state: state['nested'].append(0),
+    lambda state: state.__setitem__('extra', 1),
+])
+def test_a_changed_file_whose_hash_was_kept_is_refused(tmp_path, change):
+  path = str(tmp_path / 'a.pt')
+  checkpointing.save({'weights': torch.arange(4.0), 'steps': 3, 'nested': [1.5, 'x']}, path)
+  _rewrite(path, lambda state: None)  # Rewritten unchanged, with its own hash: still loads.
+  assert checkpointing.load(path)['steps'] == 3
+  _rewrite(path, change)
+  with pytest.raises(checkpointing.CheckpointError, match='does not match the SHA-256'):
+    checkpointing.load(path)
