@@ -114,3 +114,43 @@ def test_a_changed_file_whose_hash_was_kept_is_refused(tmp_path, change):
   _rewrite(path, change)
   with pytest.raises(checkpointing.CheckpointError, match='does not match the SHA-256'):
     checkpointing.load(path)
+
+
+def test_the_value_limit_admits_a_file_at_it_and_refuses_one_past_it(tmp_path):
+  # A saved {'x': [...]} holds the mark and the hash beside it: 1 (the state) + 2 x 3 (its keys
+  # and values) + the list's items.
+  room = checkpointing.MAX_VALUES - 7
+  path = str(tmp_path / 'values.pt')
+  checkpointing.save({'x': [0] * room}, path)
+  assert len(checkpointing.load(path)['x']) == room
+  checkpointing.save({'x': [0] * (room + 1)}, path)
+  with pytest.raises(checkpointing.CheckpointError, match='more than 100,000 values'):
+    checkpointing.load(path)
+
+
+def _nested(levels):
+  value = [0]
+  for _ in range(levels - 1):
+    value = [value]
+  return value
+
+
+def test_the_depth_limit_admits_a_file_at_it_and_refuses_one_past_it(tmp_path):
+  # The state is depth 0; its value 'x' of k nested lists puts the innermost at depth k.
+  path = str(tmp_path / 'deep.pt')
+  checkpointing.save({'x': _nested(checkpointing.MAX_DEPTH - 1)}, path)
+  assert checkpointing.load(path)['x'] == _nested(checkpointing.MAX_DEPTH - 1)
+  checkpointing.save({'x': _nested(checkpointing.MAX_DEPTH)}, path)
+  with pytest.raises(checkpointing.CheckpointError, match='nest deeper than 100'):
+    checkpointing.load(path)
+
+
+def test_the_file_size_limit_admits_a_file_at_it_and_refuses_one_past_it(tmp_path):
+  path = str(tmp_path / 'big.pt')
+  with open(path, 'wb') as f:  # Sparse: nothing is written but the size.
+    f.truncate(checkpointing.MAX_FILE_BYTES)
+  assert len(checkpointing.read(path)) == checkpointing.MAX_FILE_BYTES
+  with open(path, 'r+b') as f:
+    f.truncate(checkpointing.MAX_FILE_BYTES + 1)
+  with pytest.raises(checkpointing.CheckpointError, match='past the limit of 268,435,456'):
+    checkpointing.read(path)
