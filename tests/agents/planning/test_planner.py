@@ -227,3 +227,68 @@ def test_the_planner_refuses_an_environment_that_is_not_a_locogen_task():
   env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 0})
   with agents.mpc_policy(env, num_samples=8, nthread=0) as policy:  # A locogen task still plans.
     assert policy(env.reset()).shape == (8,)
+
+
+_NO_COSTS = dict(fall_cost=0.0, control_cost=0.0, upright_cost=0.0, distance_cost=0.0,
+                 prior_cost=0.0)
+
+
+def _scored_by_the_env(env, states, goal):
+  """Each rollout state's reward, torso upright and distance to `goal`, read off the env's own
+  Physics and task (not the batched twins the planner uses)."""
+  physics = env.physics
+  rewards, uprights, distances = np.zeros(states.shape[:2]), np.zeros(states.shape[:2]), \
+      np.zeros(states.shape[:2])
+  for n in range(states.shape[0]):
+    for t in range(states.shape[1]):
+      physics.data.qpos[:] = states[n, t, 1:16]
+      physics.data.qvel[:] = states[n, t, 16:30]
+      mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+      rewards[n, t] = env.task.get_reward(physics)
+      uprights[n, t] = physics.torso_upright()
+      distances[n, t] = np.linalg.norm(goal - physics.torso_position()[:2])
+  return rewards, uprights, distances
+
+
+def test_each_cost_term_on_its_own_has_its_documented_value_and_sign():
+  env = locogen_suite.load('locogen_ant', 'goto', task_kwargs={'random': 5, 'goal': (2.0, 1.0)})
+  env.reset()
+  config = planner_lib.make_config(**_FAST, **_NO_COSTS)
+  planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(), config)
+  try:
+    controls = np.random.default_rng(1).uniform(-1, 1, (2, planner.steps, 8))
+    states, sensordata = planner.simulate(env.physics, controls)
+    # Sample 1 falls at its third step: the torso turned upside down from then on.
+    fall_at = 2
+    states[1, fall_at:, 4:8] = (0.0, 1.0, 0.0, 0.0)
+    goal = np.array([2.0, 1.0])
+    rewards, uprights, distances = _scored_by_the_env(env, states, goal)
+    full = np.repeat(states, planner.substeps, axis=1)  # Only the scored steps are read.
+    full_sensors = np.repeat(sensordata, planner.substeps, axis=1)
+
+    def cost(**terms):
+      for name, value in dict(_NO_COSTS, **terms).items():
+        setattr(planner.config, name, value)
+      return planner.costs(full, full_sensors, controls, goal)
+
+    # The return: the step that falls earns its reward, the steps after it none.
+    plain = cost()
+    np.testing.assert_allclose(plain[0], -rewards[0].sum(), rtol=1e-9)
+    np.testing.assert_allclose(plain[1], -rewards[1, :fall_at + 1].sum(), rtol=1e-9)
+    # A fall costs fall_cost once; the rollout that stays up pays nothing.
+    np.testing.assert_allclose(cost(fall_cost=10.0) - plain, [0.0, 10.0], atol=1e-9)
+    # Controls: control_cost times the sum over steps of the mean squared control.
+    np.testing.assert_allclose(cost(control_cost=0.5) - plain,
+                               0.5 * np.square(controls).mean(2).sum(1), rtol=1e-9)
+    # Tilt: upright_cost times the sum of (1 - upright); more tilt, more cost.
+    np.testing.assert_allclose(cost(upright_cost=0.5) - plain, 0.5 * (1 - uprights).sum(1),
+                               rtol=1e-9)
+    assert (cost(upright_cost=0.5) - plain)[1] > (cost(upright_cost=0.5) - plain)[0]
+    # Distance to the goal, capped at distance_cap metres a step.
+    np.testing.assert_allclose(cost(distance_cost=0.5, distance_cap=0.0) - plain,
+                               0.5 * distances.sum(1), rtol=1e-9)
+    np.testing.assert_allclose(cost(distance_cost=0.5, distance_cap=1.0) - plain,
+                               0.5 * np.minimum(distances, 1.0).sum(1), rtol=1e-9)
+    assert distances.min() > 1.0  # So the cap binds.
+  finally:
+    planner.close()
