@@ -21,9 +21,8 @@ OVERLAPS = True
 POLICY_KINDS = {}
 # --init_policy starts the run from a policy file's network (training.initialize_policy).
 FINE_TUNES = True
-# The joystick run's policy on goto (agents/command_to_goto.py); as walk_command.pt it drives the
-# walk and joystick tasks unchanged.
-CONTROLLERS = {'command': 'goto_command.pt'}
+# The joystick's controller, goto_command.pt, is the command method's (agents/methods/command.py).
+CONTROLLERS = {}
 
 
 def learner_factory(config, settings, make_policy=None):
