@@ -242,7 +242,7 @@ def joystick(top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
              stand_probability=_STAND_PROBABILITY, full_speed_probability=_FULL_SPEED_PROBABILITY,
              push_speed=0.0, push_interval=_PUSH_INTERVAL, fall_cost=0.0,
              time_limit=_JOYSTICK_TIME_LIMIT, random=None, environment_kwargs=None,
-             curriculum=None):
+             curriculum=None, still_margin=_MIN_MARGIN):
   """Returns the Joystick task: track a velocity command that changes at random times.
 
   Pushes (`push_speed` m/s kicks, about 0.5 for a firm shove) are off by default. `curriculum`
@@ -252,7 +252,7 @@ def joystick(top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
                   stand_probability=stand_probability,
                   full_speed_probability=full_speed_probability, push_speed=push_speed,
                   push_interval=push_interval, fall_cost=fall_cost, random=random,
-                  curriculum=curriculum)
+                  curriculum=curriculum, still_margin=still_margin)
   return _environment(task, False, time_limit, environment_kwargs)
 
 
@@ -401,9 +401,6 @@ class Physics(mujoco.Physics):
     return math.hypot(*self.goal_vector())
 
 
-# Joystick's track term for a standing command: a gaussian of the horizontal speed.
-_joystick_still = rewards.make_tolerance(margin=_MIN_MARGIN, value_at_margin=0.1,
-                                         sigmoid='gaussian')
 # 1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down.
 _upright = rewards.make_tolerance(bounds=(_UPRIGHT_COS, float('inf')), margin=1 + _UPRIGHT_COS,
                                   sigmoid='linear', value_at_margin=0)
@@ -866,7 +863,7 @@ class Joystick(_AntTask):
              speed of s along u, falling linearly to 0 at 0 and at 2s (a kernel as wide as the
              command), and straight is a gaussian of the speed across u, 0.1 at min(1, s) m/s
              (at least 0.3). For a standing command, a gaussian of the horizontal speed, 0.1 at
-             0.3 m/s.
+             `still_margin` (0.3 m/s).
   At full speed this is Walk's reward along u, which PPO learns (but for speeds above s, which
   lose move here). Scaled by the command, standing still earns none of the track term of any
   moving command, so that a slow command cannot be met by standing: a gaussian kernel of the
@@ -884,7 +881,8 @@ class Joystick(_AntTask):
   def __init__(self, top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
                stand_probability=_STAND_PROBABILITY,
                full_speed_probability=_FULL_SPEED_PROBABILITY, push_speed=0.0,
-               push_interval=_PUSH_INTERVAL, fall_cost=0.0, random=None, curriculum=None):
+               push_interval=_PUSH_INTERVAL, fall_cost=0.0, random=None, curriculum=None,
+               still_margin=_MIN_MARGIN):
     """Initializes a Joystick task.
 
     Args:
@@ -900,6 +898,8 @@ class Joystick(_AntTask):
         rising starts, the first at 0, each setting some of `change_interval`,
         `stand_probability`, `full_speed_probability`, `push_speed` and `push_interval` over
         the ones given here. The task starts on the first stage; `set_stage` moves it on.
+      still_margin: The horizontal speed (m/s) at which a standing command's track term has
+        fallen to 0.1.
     """
     if np.ndim(top_speed) != 0 or np.asarray(top_speed).dtype.kind not in 'iuf' or not (
         top_speed > 0):
@@ -907,8 +907,14 @@ class Joystick(_AntTask):
     _check_finite('fall_cost', fall_cost)
     if np.ndim(fall_cost) != 0 or fall_cost < 0:
       raise ValueError(f'fall_cost must be >= 0, got {fall_cost!r}.')
+    if np.ndim(still_margin) != 0 or np.asarray(still_margin).dtype.kind not in 'iuf' or not (
+        0 < still_margin < float('inf')):
+      raise ValueError(f'still_margin must be a positive speed, got {still_margin!r}.')
     self._top_speed = float(top_speed)
     self._fall_cost = float(fall_cost)
+    # The track term of a standing command: a gaussian of the horizontal speed.
+    self._still_kernel = rewards.make_tolerance(margin=float(still_margin), value_at_margin=0.1,
+                                                sigmoid='gaussian')
     self._arguments = dict(change_interval=change_interval, stand_probability=stand_probability,
                            full_speed_probability=full_speed_probability, push_speed=push_speed,
                            push_interval=push_interval)
@@ -1012,7 +1018,7 @@ class Joystick(_AntTask):
           margin=max(_MIN_MARGIN, min(_DRIFT_MARGIN, speed)), value_at_margin=0.1,
           sigmoid='gaussian')
     else:
-      self._still = _joystick_still
+      self._still = self._still_kernel
 
   def _draw_command(self):
     choice, heading, share = self.random.uniform(size=3)
@@ -1103,7 +1109,7 @@ class Joystick(_AntTask):
     straight = rewards.batch_tolerance(
         vy * ux - vx * uy, margin=np.maximum(_MIN_MARGIN, np.minimum(_DRIFT_MARGIN, speed)),
         value_at_margin=0.1, sigmoid='gaussian')
-    track = np.where(moving, move * straight, _joystick_still.batch(np.hypot(vx, vy)))
+    track = np.where(moving, move * straight, self._still_kernel.batch(np.hypot(vx, vy)))
     upright = rollout_upright(qpos)
     reward = _upright.batch(upright) * (1 + 4 * track) / 5
     if self._fall_cost:

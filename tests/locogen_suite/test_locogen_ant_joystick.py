@@ -148,6 +148,8 @@ def test_pushes_kick_the_torso_and_are_off_by_default():
     ({'stand_probability': 1.5}, r'stand_probability must be a number in \[0, 1\]'),
     ({'stand_probability': 0.6, 'full_speed_probability': 0.6}, 'must be at most 1'),
     ({'fall_cost': -1.0}, 'fall_cost must be >= 0'),
+    ({'still_margin': 0.0}, 'still_margin must be a positive speed'),
+    ({'still_margin': float('inf')}, 'still_margin must be a positive speed'),
 ])
 def test_bad_arguments_are_refused_by_name(kwargs, message):
   with pytest.raises(ValueError, match=message):
@@ -244,3 +246,15 @@ def test_push_directions_fill_the_circle_at_the_mean_interval():
   counts, _ = np.histogram(angles, bins=8, range=(-np.pi, np.pi))
   assert counts.min() > 0.7 * len(drawn) / 8  # Every octant, about evenly (std 5 % each).
   assert abs(np.mean(np.cos(angles))) < 0.07 and abs(np.mean(np.sin(angles))) < 0.07
+
+
+@pytest.mark.parametrize('margin', [0.3, 0.1])
+def test_a_stand_commands_track_term_is_a_tenth_at_the_still_margin(margin):
+  env = _env(still_margin=margin)
+  env.reset()
+  env.task.set_command((0.0, 0.0))
+  for speed, track in ((0.0, 1.0), (margin, 0.1)):
+    _set_velocity(env.physics, (0.0, speed))
+    assert env.task.get_reward(env.physics) == pytest.approx(0.2 + 0.8 * track)
+    qpos, qvel = env.physics.data.qpos[None], env.physics.data.qvel[None]
+    assert env.task.rollout_reward(qpos, qvel, None)[0] == pytest.approx(0.2 + 0.8 * track)
