@@ -6,7 +6,8 @@ r"""Trains a locogen policy.
   python agents/run.py --task=goto --agent=selector|flat|steer|block_alternate
       [--primitives=agents/pretrained] [--act_every=3]
   python agents/run.py --task=joystick --agent=command [--curriculum=warm_start]
-      [--push_speed=1 --push_interval=2] [--fall_cost=C] [--init_policy=walk_takeover]
+      [--push_speed=1 --push_interval=2] [--fall_cost=C] [--still_margin=0.3]
+      [--init_policy=walk_takeover]
 
 Steps are always control steps of the environment, so budgets compare across agents.
 The run writes checkpoint.pt (every --checkpoint_interval seconds and at the end), policy.pt,
@@ -105,6 +106,8 @@ flags.DEFINE_string('curriculum', None, 'Joystick: a command curriculum of '
 flags.DEFINE_float('push_speed', None, 'Joystick: the size (m/s) of random horizontal kicks to '
                    'the torso (default none; a curriculum stage may set them).', lower_bound=0.0)
 flags.DEFINE_float('push_interval', None, 'Joystick: mean seconds between kicks.')
+flags.DEFINE_float('still_margin', None, 'Joystick: the horizontal speed (m/s) at which a stand '
+                   'command\'s track term has fallen to 0.1 (default 0.3).')
 flags.DEFINE_float('drift_margin', None, 'Walk tasks: the sideways speed (m/s) at which the '
                    'reward\'s straight term has fallen to 0.1; default the task\'s 1 (training '
                    'only; evaluation uses the plain task).')
@@ -150,7 +153,7 @@ def _stop(signum, unused_frame):
 # The task arguments run.py passes, and the tasks that take each.
 _TASK_FLAGS = {'fall_cost': ('walk', 'joystick'), 'drift_margin': ('walk',),
                'curriculum': ('joystick',), 'push_speed': ('joystick',),
-               'push_interval': ('joystick',)}
+               'push_interval': ('joystick',), 'still_margin': ('joystick',)}
 
 
 def _task_kwargs():
