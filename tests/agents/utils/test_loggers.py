@@ -5,6 +5,8 @@ import csv
 import io
 import os
 
+import pytest
+
 from agents.utils import loggers
 
 
@@ -99,3 +101,30 @@ def test_progress_bar_eta_comes_from_the_current_rate(monkeypatch):
   bar.close()
   assert 'ETA 0 s' in stream.getvalue().strip().splitlines()[-1]
   assert '-' not in ''.join(l.split('ETA')[1] for l in stream.getvalue().splitlines())
+
+
+def test_a_row_at_the_row_limit_is_read_and_one_character_more_is_refused(tmp_path):
+  path = str(tmp_path / 'log.csv')
+  header = 'steps,note\n'
+  for length, refused in ((loggers.MAX_ROW_CHARS, False), (loggers.MAX_ROW_CHARS + 1, True)):
+    row = '1,' + 'x' * (length - 3) + '\n'  # `length` characters with its newline.
+    assert len(row) == length
+    with open(path, 'w', newline='') as f:
+      f.write(header + row)
+    if refused:
+      with pytest.raises(ValueError, match='longer than 65,536 characters'):
+        loggers.trim_csv(path, 5)
+    else:
+      assert loggers.trim_csv(path, 5) == 0
+
+
+def test_a_log_at_the_size_limit_is_read_and_one_byte_more_is_refused(tmp_path):
+  path = str(tmp_path / 'log.csv')
+  with open(path, 'wb') as f:  # Sparse zeros: at the limit it is read, and refused as no CSV.
+    f.truncate(loggers.MAX_LOG_BYTES)
+  with pytest.raises(ValueError, match='longer than 65,536 characters'):
+    loggers.trim_csv(path, 5)
+  with open(path, 'r+b') as f:
+    f.truncate(loggers.MAX_LOG_BYTES + 1)
+  with pytest.raises(ValueError, match='past the limit of 1,073,741,824'):
+    loggers.trim_csv(path, 5)
