@@ -4,6 +4,7 @@ loaded field checked, references to primitives that stay in their folder (issue 
 
 import io
 import os
+import shutil
 import warnings
 
 import dm_env
@@ -19,6 +20,7 @@ from agents.methods import steer
 from agents.policies import primitives
 from agents.utils import checkpointing
 import locogen_suite
+from tests import helpers
 from tests.agents.helpers import fixed_heading_policy as _policy
 
 
@@ -269,3 +271,16 @@ def test_saving_a_selector_copies_primitives_from_elsewhere_beside_it(primitive_
   for task in primitives.PRIMITIVE_TASKS:
     assert policies.sha256(str(tmp_path / 'run' / f'{task}.pt')) == policies.sha256(paths[task])
   policies.load_policy(path)
+
+
+def test_sixteen_references_load_and_seventeen_are_refused(tmp_path):
+  source = os.path.join(helpers.PRETRAINED, 'walk_pos_x.pt')
+  primitive = str(tmp_path / 'walk_pos_x.pt')
+  shutil.copy(source, primitive)
+  references = [{'task': f't{i}', 'path': 'walk_pos_x.pt', 'sha256': policies.sha256(primitive)}
+                for i in range(policies.MAX_PRIMITIVES + 1)]
+  loaded = policies.load_references(str(tmp_path / 'selector.pt'),
+                                    references[:policies.MAX_PRIMITIVES])
+  assert len(loaded) == policies.MAX_PRIMITIVES
+  with pytest.raises(checkpointing.CheckpointError, match='at most 16 references'):
+    policies.load_references(str(tmp_path / 'selector.pt'), references)
