@@ -154,3 +154,32 @@ def test_the_file_size_limit_admits_a_file_at_it_and_refuses_one_past_it(tmp_pat
     f.truncate(checkpointing.MAX_FILE_BYTES + 1)
   with pytest.raises(checkpointing.CheckpointError, match='past the limit of 268,435,456'):
     checkpointing.read(path)
+
+
+def _pickle_bytes(path):
+  import zipfile  # pylint: disable=g-import-not-at-top
+  return [i.file_size for i in zipfile.ZipFile(path).infolist()
+          if i.filename.endswith('data.pkl')][0]
+
+
+def test_the_pickle_limit_admits_a_pickle_at_it_and_refuses_one_past_it(tmp_path):
+  path = str(tmp_path / 'text.pt')
+  checkpointing.save({'s': 'x' * 1000}, path)
+  overhead = _pickle_bytes(path) - 1000  # The keys, the mark and the hash around the string.
+  checkpointing.save({'s': 'x' * (checkpointing.MAX_PICKLE_BYTES - overhead)}, path)
+  assert _pickle_bytes(path) == checkpointing.MAX_PICKLE_BYTES
+  assert len(checkpointing.load(path)['s']) == checkpointing.MAX_PICKLE_BYTES - overhead
+  checkpointing.save({'s': 'x' * (checkpointing.MAX_PICKLE_BYTES - overhead + 1)}, path)
+  with pytest.raises(checkpointing.CheckpointError, match='past the limit of 524,288'):
+    checkpointing.load(path)
+
+
+def test_the_record_limit_counts_the_archive_before_it_is_opened():
+  # Central-directory headers alone: at the limit the count passes and the archive is then found corrupt;
+  # one more and the count refuses it.
+  # pylint: disable-next=protected-access
+  at = checkpointing._ZIP_MAGIC + checkpointing._RECORD_MAGIC * checkpointing.MAX_RECORDS
+  with pytest.raises(checkpointing.CheckpointError, match='is corrupt, truncated'):
+    checkpointing.decode(at, 'crafted.pt')
+  with pytest.raises(checkpointing.CheckpointError, match='10,001 records, past the limit'):
+    checkpointing.decode(at + checkpointing._RECORD_MAGIC, 'crafted.pt')  # pylint: disable=protected-access
