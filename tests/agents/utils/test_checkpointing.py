@@ -183,3 +183,15 @@ def test_the_record_limit_counts_the_archive_before_it_is_opened():
     checkpointing.decode(at, 'crafted.pt')
   with pytest.raises(checkpointing.CheckpointError, match='10,001 records, past the limit'):
     checkpointing.decode(at + checkpointing._RECORD_MAGIC, 'crafted.pt')  # pylint: disable=protected-access
+
+
+def test_the_tensor_limit_counts_each_tensor_by_its_shape(tmp_path):
+  # A stride-0 view of one float: 4 bytes stored, MAX_FILE_BYTES counted (and hashed).
+  path = str(tmp_path / 'view.pt')
+  elements = checkpointing.MAX_FILE_BYTES // 4
+  checkpointing.save({'x': torch.zeros(1).expand(elements)}, path)
+  assert os.path.getsize(path) < 10_000
+  assert checkpointing.load(path)['x'].shape == (elements,)
+  checkpointing.save({'x': torch.zeros(1).expand(elements), 'y': torch.zeros(1)}, path)
+  with pytest.raises(checkpointing.CheckpointError, match='past the limit of 268,435,456'):
+    checkpointing.load(path)
