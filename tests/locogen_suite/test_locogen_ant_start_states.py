@@ -159,3 +159,21 @@ def test_a_header_that_declares_more_than_the_file_holds_is_refused(tmp_path):
   with pytest.raises(ValueError, match=r"start_states file '.*pool.npz' cannot be read .*qpos "
                                        r'declares shape \(10, 15\) of float64 \(1,200 bytes\)'):
     locogen_ant.load_start_states(path)
+
+
+_DRAWS = 2000
+
+
+def test_pool_starts_come_at_their_probability_and_draw_every_state_alike():
+  states = _states()
+  env = _env('walk_pos_x', states, probability=0.3, seed=9)
+  indices = []
+  for _ in range(_DRAWS):
+    env.reset()
+    indices.append(env.task.start_index)
+  drawn = np.array([i for i in indices if i is not None])
+  # 0.3 of 2,000 resets: 600 +- 20.5.
+  assert abs(len(drawn) - 0.3 * _DRAWS) < 90
+  counts = np.bincount(drawn, minlength=len(states['qpos']))
+  expected = len(drawn) / len(counts)
+  assert counts.min() > 0.5 * expected and counts.max() < 1.5 * expected, counts
