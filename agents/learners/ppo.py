@@ -128,7 +128,7 @@ class PPOLearner(on_policy.OnPolicyLearner):
           approx_kl = float(((ratio - 1) - log_ratio).mean())
           sums['clip_fraction'] += float(((ratio - 1).abs() > config.clip_epsilon).float().mean())
         sums['approx_kl'] += approx_kl
-        if config.target_kl:
+        if config.target_kl and not warming_up:  # A still policy's KL of 0 says nothing.
           self._adapt_learning_rate(approx_kl)
         sums['policy_loss'] += policy_loss.item()
         sums['value_loss'] += critic_loss.item()

@@ -211,3 +211,16 @@ def test_the_entropy_bonus_widens_the_policy():
   # Adam's first step (the learning rate, 1e-3, along the gradient's sign) raises the log-std.
   start = float(_reach_learner()[0].policy.log_std.detach().mean())
   assert _log_std_after_one_update(100.0) == pytest.approx(start + 1e-3, abs=2e-4)
+
+
+def test_the_value_warmup_leaves_an_adaptive_learning_rate_where_it_was():
+  # The policy does not move in the warm-up, so its KL of 0 must not raise the step size.
+  torch.manual_seed(0)
+  learner, adder = _reach_learner(value_warmup_updates=5, target_kl=0.01)
+  actor = actors.GaussianActor(networks.GaussianPolicy(learner.network_config), learner, adder)
+  actor.update()
+  logged = []
+  agent = agent_lib.Agent(actor, learner, adder, on_update=logged.append)
+  environment_loop.EnvironmentLoop(vector_env.batched(fake_envs.make_reach, 8), agent).run(
+      num_steps=8 * 32 * 5)
+  assert [m['learning_rate'] for m in logged] == [1e-3] * 5
