@@ -64,6 +64,8 @@ CURRICULA = {
     'warm_start': ((0, dict(stand_probability=0.0, full_speed_probability=1.0)),
                    (2_000_000, {}),
                    (20_000_000, dict(push_speed=1.0, push_interval=2.0))),
+    # warm_start's last stage from the first step: for a run that continues a command network.
+    'pushes': ((0, dict(push_speed=1.0, push_interval=2.0)),),
 }
 # The arguments a curriculum stage may set.
 _STAGE_ARGUMENTS = ('change_interval', 'stand_probability', 'full_speed_probability',
