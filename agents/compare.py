@@ -157,8 +157,8 @@ def main(argv):
   markdown = runner.table(results, costs, names)
   best = runner.best_goto_controller(results, exclude=(PLANNER,))
   if best is not None:
-    markdown += (f'\n\nBest learned goto controller (the fewest goto falls among those within 2 '
-                 f'points of the best success on every goto row): {names[best]}.')
+    markdown += (f'\n\nBest learned goto controller (the fewest falls over the goto rows among '
+                 f'those within 2 points of the best mean success over them): {names[best]}.')
   if extra:
     markdown += '\n\nRuntime cost per control step for reference: ' + '; '.join(
         f'{label} {cost:.0f} us' for label, cost in extra.items()) + '.'

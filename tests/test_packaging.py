@@ -162,8 +162,8 @@ def installed(request, distributions, tmp_path_factory):
   elsewhere = tmp_path_factory.mktemp(f'elsewhere_{kind}')
   report = json.loads(_run([python, '-c', _CHECK], cwd=elsewhere, env=env).splitlines()[-1])
   # README's quickstart, less the video (the rendering tests cover that), from outside the repo.
-  report['quickstart'] = _run([python, '-m', 'agents.evaluate', '--policy=walk_flat', '--task=goto',
-                               '--episodes=1', '--task_kwargs={"time_limit": 1}'],
+  report['quickstart'] = _run([python, '-m', 'agents.evaluate', '--policy=goto_command',
+                               '--task=goto', '--episodes=1', '--task_kwargs={"time_limit": 1}'],
                               cwd=elsewhere, env=env)
   return kind, purelib.resolve(), report
 
@@ -205,7 +205,7 @@ def test_installed_package_loads_pretrained_controllers_by_name_from_any_folder(
     assert Path(path).read_bytes() == shipped
   assert len(report['action']) == 8 and all(abs(a) <= 1 for a in report['action'])
   assert 'walk_flat' in report['unknown_name'] and 'walk_pos_x' in report['unknown_name']
-  assert 'evaluation of walk_flat on goto' in report['quickstart']
+  assert 'evaluation of goto_command on goto' in report['quickstart']
   assert 'success_rate' in report['quickstart']
 
 

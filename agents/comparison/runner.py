@@ -200,19 +200,23 @@ def goto_fall_rate(rows):
 
 
 def best_goto_controller(results, exclude=(), margin=0.02):
-  """The controller README's quickstart shows: among those within `margin` (2 points) of the
-  best success on every goto row, the one with the fewest falls over the goto rows (then the
-  higher mean success). `exclude` leaves some out (the planner, which is not learned); None if
-  no controller has every goto row."""
+  """The controller README's quickstart shows: among those whose mean success over the goto
+  rows (train, far, compass, moving) is within `margin` (2 points) of the best mean, the one with
+  the fewest falls over the goto rows (then the higher mean). `exclude` leaves some out (the
+  planner, which is not learned); None if no controller has every goto row.
+
+  The mean, not each row: no controller leads every row (one reaches the moving goal, another
+  the far ones), so "within 2 points on every row" can leave none.
+  """
   candidates = {m: rows for m, rows in results.items()
                 if m not in exclude and all(r in rows for r in GOTO_ROWS)}
   if not candidates:
     return None
-  best = {r: max(rows[r]['success_rate'] for rows in candidates.values()) for r in GOTO_ROWS}
-  close = [m for m, rows in candidates.items()
-           if all(rows[r]['success_rate'] >= best[r] - margin - 1e-12 for r in GOTO_ROWS)]
-  return min(close, key=lambda m: (goto_fall_rate(candidates[m]),
-                                   -np.mean([candidates[m][r]['success_rate'] for r in GOTO_ROWS])))
+  mean = {m: float(np.mean([rows[r]['success_rate'] for r in GOTO_ROWS]))
+          for m, rows in candidates.items()}
+  best = max(mean.values())
+  close = [m for m in candidates if mean[m] >= best - margin - 1e-12]
+  return min(close, key=lambda m: (goto_fall_rate(candidates[m]), -mean[m]))
 
 
 def fmt(value, spec='.2f'):

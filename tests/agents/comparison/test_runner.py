@@ -19,16 +19,17 @@ def test_the_goto_fall_rate_weighs_each_row_by_its_episodes():
   assert runner.goto_fall_rate({'headings': {'fall_rate': 1.0, 'episodes': 5}}) is None
 
 
-def test_the_best_goto_controller_has_the_fewest_falls_within_2_points_on_every_row():
+def test_the_best_goto_controller_has_the_fewest_falls_within_2_points_of_the_best_mean():
   results = {
-      'best_success': _rows(0.99, 0.99, 0.99, 0.95, falls=(0.02, 0.02, 0.02, 0.02)),
-      'close_and_safe': _rows(0.97, 0.98, 0.99, 0.93, falls=(0.0, 0.01, 0.0, 0.0)),
+      # Means 0.98, 0.965 and 0.9575; no controller leads every row.
+      'best_mean': _rows(0.99, 0.99, 0.99, 0.95, falls=(0.02, 0.02, 0.02, 0.02)),
+      'close_and_safe': _rows(0.97, 1.0, 0.99, 0.90, falls=(0.0, 0.01, 0.0, 0.0)),
       'safest_but_far_off': _rows(0.90, 0.99, 0.99, 0.95, falls=(0, 0, 0, 0)),
       'mpc': _rows(1, 1, 1, 1),
   }
   assert runner.best_goto_controller(results, exclude=('mpc',)) == 'close_and_safe'
   assert runner.best_goto_controller(results) == 'mpc'
-  # 3 points off on one row is out.
-  results['close_and_safe']['train']['success_rate'] = 0.96
-  assert runner.best_goto_controller(results, exclude=('mpc',)) == 'best_success'
+  # A mean 2.25 points off is out.
+  results['close_and_safe']['moving']['success_rate'] = 0.87
+  assert runner.best_goto_controller(results, exclude=('mpc',)) == 'best_mean'
   assert runner.best_goto_controller({'partial': {'train': results['mpc']['train']}}) is None
