@@ -173,10 +173,14 @@ def main(argv):
     store.save(method, paths[method], digests[method], episodes[method], results[method],
                records[method], costs[method])
   goal_radius = locogen_suite.GOAL_RADIUS
-  plots.plot_trajectories(records, FLAGS.out, goal_radius)
-  far = dict(protocols.get('far').task_kwargs)['goal_distance']
-  plots.plot_success_by_distance(records, FLAGS.out, held_out_from=far[0])
-  plots.plot_headings(results, FLAGS.out)
+  # Each plot where its rows were run (--rows may leave them out).
+  if 'compass' in rows:
+    plots.plot_trajectories(records, FLAGS.out, goal_radius)
+  if {'train', 'far'} & set(rows):
+    far = dict(protocols.get('far').task_kwargs)['goal_distance']
+    plots.plot_success_by_distance(records, FLAGS.out, held_out_from=far[0])
+  if 'headings' in rows:
+    plots.plot_headings(results, FLAGS.out)
   plots.plot_learning_curves(logs, FLAGS.out)
   if FLAGS.video and 'train' in rows:
     best = max(methods, key=lambda m: (results[m]['train'].get('success_rate', 0),

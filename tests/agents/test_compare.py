@@ -1,5 +1,6 @@
 """agents/compare.py from the command line: missing policies and methods, in one line."""
 
+import json
 import os
 import subprocess
 import sys
@@ -29,4 +30,17 @@ def test_compare_names_missing_policies_and_methods_in_one_line(tmp_path):
   assert result.returncode != 0 and '--planner_episodes is 0' in result.stderr
   result = _python(_COMPARE, f'--pretrained={tmp_path}', '--planner_episodes=0')
   assert result.returncode != 0 and 'no policy files' in result.stderr
+  assert 'Traceback' not in result.stderr
+
+
+def test_compare_runs_only_the_rows_asked_for_and_refuses_unknown_ones(tmp_path):
+  out = tmp_path / 'out'
+  result = _python(_COMPARE, '--methods=command', '--rows=push', '--episodes=2',
+                   '--planner_episodes=0', '--video=false', '--switch_episodes=0', f'--out={out}')
+  assert result.returncode == 0, result.stderr
+  rows = json.loads((out / 'compare.json').read_text())['results']['command']
+  assert list(rows) == ['push'] and rows['push']['episodes'] == 2
+  assert '| command' in (out / 'compare.md').read_text()
+  result = _python(_COMPARE, '--methods=command', '--rows=push,uphill', f'--out={out}')
+  assert result.returncode != 0 and "unknown rows ['uphill']" in result.stderr
   assert 'Traceback' not in result.stderr
