@@ -176,7 +176,7 @@ class _RolloutGroup:
     moving = np.flatnonzero(~self._reset_next)
     # As the task's before_step, which checked the actions already: clipped to the range.
     np.clip(actions, self._low, self._high, out=self._ctrl)
-    if self._pushes:
+    if self._pushes and self._tasks[0].push_speed:  # Every task is on the same stage.
       for index in moving.tolist():
         kick = self._tasks[index].draw_push()
         if kick is not None:

@@ -51,10 +51,6 @@ def goto_file(policy_path):
   return os.path.join(os.path.dirname(policy_path), GOTO_FILE)
 
 
-def _curriculum(task_kwargs):
-  return task_kwargs.get('curriculum')
-
-
 def builder(config):
   settings = experiment_config.settings(config, ppo_learner.PPOConfig())
   task_kwargs = dict(config.task_kwargs)
@@ -65,7 +61,7 @@ def builder(config):
     command_to_goto.write(path, goto_file(path))
 
   def stage_at(steps):
-    return locogen_ant.curriculum_stage(_curriculum(task_kwargs), steps)
+    return locogen_ant.curriculum_stage(task_kwargs['curriculum'], steps)
 
   return Builder(settings, ppo.learner_factory(config, settings), save_policy=save_policy,
                  keys=KEYS, task_kwargs=task_kwargs, stage_at=stage_at)
