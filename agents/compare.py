@@ -42,6 +42,7 @@ from agents.comparison import runner
 from agents.comparison import switch
 from agents.policies import primitives
 from agents.utils import files
+from agents.utils import repository
 from agents.utils import video
 import locogen_suite
 
@@ -168,7 +169,9 @@ def main(argv):
   files.write_text(os.path.join(FLAGS.out, 'compare.md'), markdown + '\n')
   files.write_text(os.path.join(FLAGS.out, 'compare.json'), json.dumps(
       {'seed': FLAGS.seed, 'episodes_per_row': episodes, 'results': results,
-       'cost_us_per_step': costs, 'policies': paths, 'names': names}, indent=2) + '\n')
+       'cost_us_per_step': costs,
+       'policies': {m: repository.recorded_path(p) for m, p in paths.items()}, 'names': names},
+      indent=2) + '\n')
   for method in methods:
     store.save(method, paths[method], digests[method], episodes[method], results[method],
                records[method], costs[method])

@@ -38,6 +38,7 @@ from agents import episode
 from agents import policies
 from agents.utils import checkpointing
 from agents.utils import files
+from agents.utils import repository
 
 FLAGS = flags.FLAGS
 
@@ -87,7 +88,8 @@ def main(argv):
         f'episodes, seed {FLAGS.seed}):'))
     if FLAGS.video:
       print(f'video: {FLAGS.video}')
-  metrics.update(task=task, task_kwargs=task_kwargs, seed=FLAGS.seed, policy=FLAGS.policy)
+  metrics.update(task=task, task_kwargs=task_kwargs, seed=FLAGS.seed,
+                 policy=repository.recorded_path(FLAGS.policy))
   if make_policy is not None:
     metrics['mpc'] = FLAGS.mpc or ''
   if FLAGS.json == '-':

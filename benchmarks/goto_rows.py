@@ -22,6 +22,7 @@ from absl import flags
 
 from agents.comparison import runner
 from agents.utils import files
+from agents.utils import repository
 
 flags.DEFINE_list('policies', None, 'Policy files (globs allowed).', required=True)
 flags.DEFINE_list('rows', ['train', 'far', 'compass', 'moving'], "compare.py's goto rows.")
@@ -57,8 +58,9 @@ def main(argv):
     rows = results[path]
     falls = (sum(m['fall_rate'] * m['episodes'] for m in rows.values()) /
              sum(m['episodes'] for m in rows.values()))
-    summary[path] = {'success': {row: rows[row]['success_rate'] for row in FLAGS.rows},
-                     'fall_rate': falls, 'rows': rows}
+    summary[repository.recorded_path(path)] = {
+        'success': {row: rows[row]['success_rate'] for row in FLAGS.rows}, 'fall_rate': falls,
+        'rows': rows}
     print(f'{path:48s} ' + ' '.join(f'{rows[row]["success_rate"]:8.0%}' for row in FLAGS.rows)
           + f' {falls:8.1%}')
   if FLAGS.out:

@@ -13,6 +13,7 @@ from agents.comparison import controllers
 from agents.comparison import protocols
 from agents.policies import primitives
 from agents.utils import files
+from agents.utils import repository
 import locogen_suite
 
 # The goto rows, over which the fall rate is counted.
@@ -260,9 +261,9 @@ class ResultStore:
     return os.path.join(self._folder, method + suffix)
 
   def save(self, method, policy_path, digest, episodes, rows, records, cost=None):
-    summary = {'method': method, 'policy': policy_path, 'policy_sha256': digest,
-               'seed': self._seed, 'episodes_per_row': episodes, 'rows': rows,
-               'cost_us_per_step': cost}
+    summary = {'method': method, 'policy': repository.recorded_path(policy_path),
+               'policy_sha256': digest, 'seed': self._seed, 'episodes_per_row': episodes,
+               'rows': rows, 'cost_us_per_step': cost}
     files.write_text(self.path(method, '.records.json'),
                      json.dumps(dict(summary, plot_records=_plot_records(records))) + '\n')
     files.write_text(self.path(method), json.dumps(summary, indent=2) + '\n')

@@ -37,6 +37,7 @@ from agents.experiments import training
 from agents.learners import regression
 from agents.planning import labels as labels_lib
 from agents.utils import loggers
+from agents.utils import repository
 
 NAME = 'distill_seeded'
 HELP = 'the planner distilled through plans seeded by the network (BMPC-style labels)'
@@ -121,7 +122,7 @@ def train(config, run, progress=True):
     wall = float(state['wall_seconds'])
     planner_seconds = float(state['planner_seconds'])
   metadata = dict(training.policy_metadata(config, run), training_log=run.file(LOG + '.csv'),
-                  init_policy=start_path)
+                  init_policy=repository.recorded_path(start_path))
   started = time.time() - wall
 
   def checkpoint_state():

@@ -38,8 +38,13 @@ def test_compare_runs_only_the_rows_asked_for_and_refuses_unknown_ones(tmp_path)
   result = _python(_COMPARE, '--methods=command', '--rows=push', '--episodes=2',
                    '--planner_episodes=0', '--video=false', '--switch_episodes=0', f'--out={out}')
   assert result.returncode == 0, result.stderr
-  rows = json.loads((out / 'compare.json').read_text())['results']['command']
+  compared = json.loads((out / 'compare.json').read_text())
+  rows = compared['results']['command']
   assert list(rows) == ['push'] and rows['push']['episodes'] == 2
+  # The default --pretrained is an absolute path; the records name it relative to the repository.
+  recorded = os.path.join('agents', 'pretrained', 'goto_command.pt')
+  assert compared['policies'] == {'command': recorded}
+  assert json.loads((out / 'methods' / 'command.json').read_text())['policy'] == recorded
   assert '| command' in (out / 'compare.md').read_text()
   result = _python(_COMPARE, '--methods=command', '--rows=push,uphill', f'--out={out}')
   assert result.returncode != 0 and "unknown rows ['uphill']" in result.stderr

@@ -5,6 +5,7 @@ metrics in test_episode.py, and --video, --camera and --size in tests/agents/uti
 """
 
 import json
+import os
 import subprocess
 import sys
 
@@ -30,3 +31,13 @@ def test_evaluate_prints_the_table_of_run_py_and_json_on_request(tmp_path):
   assert as_json.returncode == 0, as_json.stderr[-2000:]
   metrics = json.loads(as_json.stdout)
   assert metrics['episodes'] == 1 and metrics['policy'] == 'walk_pos_x'
+
+
+def test_evaluate_records_a_policy_file_in_the_repository_by_its_relative_path(tmp_path):
+  out = tmp_path / 'metrics.json'
+  result = _python('-m', 'agents.evaluate', '--episodes=1', '--task_kwargs={"time_limit": 0.1}',
+                   f'--policy={os.path.join(helpers.PRETRAINED, "walk_pos_x.pt")}',
+                   f'--json={out}', cwd=str(tmp_path))
+  assert result.returncode == 0, result.stderr[-2000:]
+  assert json.loads(out.read_text())['policy'] == os.path.join('agents', 'pretrained',
+                                                               'walk_pos_x.pt')

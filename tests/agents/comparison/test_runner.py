@@ -1,9 +1,13 @@
-"""agents/comparison/runner.py: the goto rows' fall rate and the rule that picks the best learned
-goto controller."""
+"""agents/comparison/runner.py: the goto rows' fall rate, the rule that picks the best learned
+goto controller, and the JSON record of a controller's rows."""
+
+import json
+import os
 
 import pytest
 
 from agents.comparison import runner
+from tests import helpers
 
 
 def _rows(train, far, compass, moving, falls=(0, 0, 0, 0), episodes=100):
@@ -33,3 +37,16 @@ def test_the_best_goto_controller_has_the_fewest_falls_within_2_points_of_the_be
   results['close_and_safe']['moving']['success_rate'] = 0.87
   assert runner.best_goto_controller(results, exclude=('mpc',)) == 'best_mean'
   assert runner.best_goto_controller({'partial': {'train': results['mpc']['train']}}) is None
+
+
+def test_a_controller_record_names_its_policy_file_relative_to_the_repository(tmp_path):
+  store = runner.ResultStore(str(tmp_path), seed=0)
+  rows = _rows(1, 1, 1, 1)
+  for given, recorded in ((os.path.join(helpers.PRETRAINED, 'goto_flat.pt'),
+                           os.path.join('agents', 'pretrained', 'goto_flat.pt')),
+                          ('runs/goto_flat_s0/policy.pt', 'runs/goto_flat_s0/policy.pt')):
+    store.save('flat', given, '0' * 64, 100, rows, records={})
+    for suffix in ('.json', '.records.json'):
+      with open(store.path('flat', suffix)) as f:
+        assert json.load(f)['policy'] == recorded
+  assert store.saved('flat', '0' * 64, 100, rows=tuple(rows))['rows'] == rows

@@ -68,6 +68,8 @@ def test_rounds_label_fit_and_resume_from_the_walker(tmp_path, capsys):
   action = policy(env.reset())
   assert action.shape == (8,) and np.all(np.isfinite(action))
   assert policy.metadata['agent'] == 'distill_seeded'
+  # Named relative to the repository, as the committed policy files are.
+  assert policy.metadata['init_policy'] == os.path.join('agents', 'pretrained', 'walk_takeover.pt')
 
 
 def test_a_start_without_one_network_is_refused(tmp_path):

@@ -4,6 +4,7 @@ and hash their content."""
 import hashlib
 import os
 import pickle
+import shlex
 
 import pytest
 import torch
@@ -60,21 +61,24 @@ def test_corrupt_and_mismatched_checkpoints_are_rejected(tmp_path):
 
 
 class _Exploit:
+  """Unpickled, it creates the file at `marker`."""
+
+  def __init__(self, marker):
+    self.marker = marker
+
   def __reduce__(self):
-    return (os.system, ('touch /tmp/locogen_pwned',))
+    return (os.system, (f'touch {shlex.quote(self.marker)}',))
 
 
 @pytest.mark.filterwarnings('ignore:Detected pickle protocol')
 def test_checkpoints_are_never_unpickled(tmp_path):
-  path = str(tmp_path / 'evil.pt')
-  torch.save({'x': _Exploit()}, path, pickle_protocol=pickle.HIGHEST_PROTOCOL)
-  if os.path.exists('/tmp/locogen_pwned'):
-    os.remove('/tmp/locogen_pwned')
+  path, marker = str(tmp_path / 'evil.pt'), str(tmp_path / 'pwned')
+  torch.save({'x': _Exploit(marker)}, path, pickle_protocol=pickle.HIGHEST_PROTOCOL)
   with pytest.raises(checkpointing.CheckpointError):
     checkpointing.load(path)
   with pytest.raises(checkpointing.CheckpointError):
     agents.load_policy(path)
-  assert not os.path.exists('/tmp/locogen_pwned')
+  assert not os.path.exists(marker)
 
 
 def test_content_hash_is_of_the_content_not_the_archive(tmp_path):
