@@ -17,8 +17,9 @@ import pytest
 from tests import helpers
 
 _REPO = os.path.realpath(helpers.REPO)
-# The start of an absolute path into a home or a work area: '/home/NAME/', '/Users/NAME/', '/root/'
-# or '/work/', at the start of a token (not 'runs/work/' nor 'https://host/home/').
+# The start of an absolute path into a home or a work area: a slash, one of these, a slash, at the
+# start of a token (so not runs/work/ nor https://host/home/). Spelled without its slashes here,
+# since this file is searched too.
 _MACHINE_ROOTS = ('home', 'Users', 'root', 'work')
 _BOUNDARY = rb'(?<![\w.~-])'
 
