@@ -1,14 +1,15 @@
 """Per-primitive takeover pools: the states of the other three primitives, the opposite one twice.
 
-  python results/takeover_try5/takeover_pools.py POOL.npz OUT_DIR
-Writes OUT_DIR/TASK.npz for each primitive TASK in the pool.
+  python benchmarks/takeover_pools.py POOL.npz OUT_DIR
+Writes OUT_DIR/TASK.npz for each primitive TASK in the pool (takeover fine-tuning, try 5:
+benchmarks/takeover_finetune_try5.sh).
 """
 import os
 import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from agents import start_states  # pylint: disable=g-import-not-at-top
 
 OPPOSITE = {'walk_pos_x': 'walk_neg_x', 'walk_neg_x': 'walk_pos_x',
