@@ -53,9 +53,12 @@ setuptools.setup(
         # Ray core only, for --actors=ray (agents/envs/ray_env.py); 'ray[default]' adds the
         # dashboard.
         'distributed': ['ray>=2.40.0,<3'],
+        # A run writes TensorBoard logs (RUN/tb/) where tensorboard is installed, CSV always.
+        'tensorboard': ['tensorboard>=2.22.0'],
         'all': ['torch>=2.13.0', 'gymnasium>=1.0.0', 'shimmy[dm-control]>=2.0.0',
                 'imageio>=2.31.0', 'imageio-ffmpeg>=0.5.1', 'matplotlib>=3.7.5',
-                'stable-baselines3>=2.4.0', 'pytest>=7.4.4', 'ray>=2.40.0,<3'],
+                'stable-baselines3>=2.4.0', 'pytest>=7.4.4', 'ray>=2.40.0,<3',
+                'tensorboard>=2.22.0'],
     },
     # No gymnasium.envs entry point: Gymnasium 1.0 dropped plugin loading. `import locogen_suite`
     # registers the ids (locogen_suite/gym_envs.py), and so does naming the module in the id,

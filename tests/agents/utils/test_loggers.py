@@ -4,6 +4,7 @@ dispatcher."""
 import csv
 import io
 import os
+import sys
 
 import pytest
 
@@ -128,3 +129,26 @@ def test_a_log_at_the_size_limit_is_read_and_one_byte_more_is_refused(tmp_path):
     f.truncate(loggers.MAX_LOG_BYTES + 1)
   with pytest.raises(ValueError, match='past the limit of 1,073,741,824'):
     loggers.trim_csv(path, 5)
+
+
+def test_the_tensorboard_logger_writes_scalars_where_tensorboard_is_installed(tmp_path):
+  event_accumulator = pytest.importorskip(
+      'tensorboard.backend.event_processing.event_accumulator',
+      reason="tensorboard is the '[tensorboard]' extra")
+  logger = loggers.make_tensorboard_logger(str(tmp_path / 'tb'), 'episodes')
+  for steps, episode_return in ((10, 1.0), (20, 2.5)):
+    logger.write({'steps': steps, 'episode_return': episode_return, 'note': 'not a number'})
+  logger.close()
+  events = event_accumulator.EventAccumulator(str(tmp_path / 'tb'))
+  events.Reload()
+  assert events.Tags()['scalars'] == ['episodes/episode_return']
+  assert [(e.step, e.value) for e in events.Scalars('episodes/episode_return')] == [(10, 1.0),
+                                                                                     (20, 2.5)]
+
+
+def test_without_tensorboard_a_run_logs_csv_alone(tmp_path, monkeypatch):
+  import torch.utils  # pylint: disable=g-import-not-at-top
+  monkeypatch.delattr(torch.utils, 'tensorboard', raising=False)
+  monkeypatch.setitem(sys.modules, 'torch.utils.tensorboard', None)  # Its import fails.
+  assert loggers.make_tensorboard_logger(str(tmp_path / 'tb'), 'episodes') is None
+  assert not os.path.exists(tmp_path / 'tb')
