@@ -6,8 +6,6 @@ A method is one module in `agents/methods/` (or anywhere on the path) with:
   TASKS         the tasks it trains on (None: any);
   PRESET        TrainConfig fields it changes by default, e.g. {'hidden': (64, 64)} (hidden,
                 activation, learner overrides, num_envs, num_steps and init_policy);
-  POLICY_KINDS  {kind: load(path, state)}: the policy-file kinds it writes and their loaders
-                (a plain 'gaussian' file needs none: `policies` reads it);
   CONTROLLERS   {label: file name}: its committed controllers, which compare.py runs when the
                 file is in --pretrained;
   builder(config) -> experiments.builder.Builder, for a learning method: its learner and adder,
@@ -19,9 +17,12 @@ where its learner can update while its actor collects (--overlap), RAY = True wh
 train runs on Ray actors with --actors=ray (a builder's environments always can), and
   RECIPES       {name: TrainConfig fields, with 'learner' for learner overrides}: named
                 recipes, chosen with --recipe=NAME (TrainConfig.recipe).
-Adding a method is one module and one line in `_MODULES`. Methods kept outside this repository
-are named in the environment variable LOCOGEN_METHODS (comma-separated module names), so that
-run.py, evaluate.py and compare.py find them without being edited.
+A policy-file kind of a method's own is not declared here: it is registered beside its loader
+(`policies.kinds.register(KIND, load)`, as agents/policies/selector.py does), so that loading a
+file imports no method. Adding a method is one module and one line in `_MODULES`. Methods kept
+outside this repository are named in the environment variable LOCOGEN_METHODS (comma-separated
+module names), and the modules of their kinds in LOCOGEN_POLICY_KINDS, so that run.py,
+evaluate.py and compare.py find them without being edited.
 
 Modules are imported on first use, so that importing `agents` (as environment workers do) costs
 nothing.
@@ -45,7 +46,7 @@ _MODULES = (
     'agents.methods.command',
 )
 EXTRA_METHODS_VARIABLE = 'LOCOGEN_METHODS'
-_REQUIRED = ('NAME', 'HELP', 'TASKS', 'PRESET', 'POLICY_KINDS', 'CONTROLLERS')
+_REQUIRED = ('NAME', 'HELP', 'TASKS', 'PRESET', 'CONTROLLERS')
 
 _methods = None
 
@@ -86,18 +87,6 @@ def method(name):
   if name not in registered:
     raise ValueError(f'Unknown agent {name!r}; valid agents: {list(registered)}.')
   return registered[name]
-
-
-def policy_loader(kind):
-  """The loader of policy files of `kind`, or None when no method writes that kind."""
-  for module in methods().values():
-    if kind in module.POLICY_KINDS:
-      return module.POLICY_KINDS[kind]
-  return None
-
-
-def policy_kinds():
-  return tuple(kind for module in methods().values() for kind in module.POLICY_KINDS)
 
 
 def controllers():

@@ -47,7 +47,6 @@ NAME = 'block_alternate'
 HELP = 'Approach 3 of the study: primitives and a general policy, trained in turn'
 TASKS = ('goto', 'walk')
 PRESET = {}
-POLICY_KINDS = {}
 CONTROLLERS = {'block_alternate': 'goto_block_alternate.pt'}
 RAY = True  # Its primitives' environments (training.batched_environment).
 LOG = 'block_alternate'

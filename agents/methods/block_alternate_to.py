@@ -56,7 +56,6 @@ NAME = 'block_alternate_to'
 HELP = 'Algorithm 1 of the study: block-alternate training with the planner as each expert'
 TASKS = ('goto', 'walk')
 PRESET = {}
-POLICY_KINDS = {}
 CONTROLLERS = {'block_alternate_to': 'goto_block_alternate_to.pt'}
 LOG = 'block_alternate_to'
 FINE_TUNES = True

@@ -40,7 +40,6 @@ PRESET = dict(hidden=(64, 64), activation='tanh', num_envs=256, num_steps=30_000
 CURRICULUM = 'warm_start'
 KEYS = takeover.KEYS  # The walker's observations: the torso's tilt, not its world yaw.
 OVERLAPS = True
-POLICY_KINDS = {}
 FINE_TUNES = True
 CONTROLLERS = {'command': 'goto_command.pt'}
 GOTO_FILE = 'goto.pt'

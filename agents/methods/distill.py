@@ -41,7 +41,6 @@ NAME = 'distill'
 HELP = 'the sampling planner distilled into a network (DAgger)'
 TASKS = ('goto', 'walk')
 PRESET = dict(hidden=(128, 128), activation='tanh')
-POLICY_KINDS = {}
 CONTROLLERS = {'distill': 'goto_distill.pt'}
 LOG = 'distill'
 

@@ -43,7 +43,6 @@ NAME = 'distill_seeded'
 HELP = 'the planner distilled through plans seeded by the network (BMPC-style labels)'
 TASKS = ('goto',)
 PRESET = {}
-POLICY_KINDS = {}
 CONTROLLERS = {'distill_seeded': 'goto_distilled.pt'}
 FINE_TUNES = True
 RAY = True  # Label collection (agents/planning/labels.py).

@@ -12,7 +12,6 @@ TASKS = ('goto', 'walk')
 PRESET = ppo.PRESET
 # --overlap: the learner updates on one rollout while the actor collects the next.
 OVERLAPS = True
-POLICY_KINDS = {}
 # The walk run continued to 9M control steps (more than the selector's budget) is kept too.
 # --init_policy starts the run from a policy file's network (training.initialize_policy).
 FINE_TUNES = True

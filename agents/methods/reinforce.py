@@ -11,7 +11,6 @@ TASKS = None
 PRESET = dict(hidden=(32, 32, 32), activation='relu')
 # --overlap: the learner updates on one rollout while the actor collects the next.
 OVERLAPS = True
-POLICY_KINDS = {}
 # --init_policy starts the run from a policy file's network (training.initialize_policy).
 FINE_TUNES = True
 CONTROLLERS = {}

@@ -3,7 +3,8 @@
 It acts in the same batched environments and EnvironmentLoop as PPO. Every environment step
 adds one transition per environment to the replay table (`adders.ReplayAdder`); the learner then
 makes the updates that the update-to-data ratio `utd` owes (`learners.sac`). Its policy file is
-of kind 'squashed_gaussian': the deterministic action is tanh of the mean.
+of kind 'squashed_gaussian' (`policies.squashed_gaussian`): the deterministic action is tanh of
+the mean.
 """
 
 import dataclasses
@@ -20,23 +21,11 @@ NAME = 'sac'
 HELP = 'Soft Actor-Critic, off-policy from a replay table'
 TASKS = None
 PRESET = dict(hidden=sac.SACConfig().hidden, activation='relu')
-KIND = 'squashed_gaussian'
 CONTROLLERS = {}
 # One thread: on a quiet machine two run 27% more steps/s (benchmarks/off_policy_speed.py: 328
 # against 258), but when other work loads the cores two make each update 10-15x slower
 # (measured: 50-80 ms against 5.6 ms).
 NUM_THREADS = 1
-
-
-def load(path, state):
-  return policies.load_network_policy(path, state, sac.SquashedGaussianPolicy)
-
-
-POLICY_KINDS = {KIND: load}
-
-
-def save(path, policy, metadata, stop_at_goal=None):
-  policies.save_network_policy(path, KIND, policy, metadata, stop_at_goal)
 
 
 def builder(config):
@@ -63,7 +52,8 @@ def builder(config):
 
   return Builder(
       settings, make_learner, make_agent=make_agent,
-      save_policy=lambda path, policy, metadata: save(path, policy, metadata, radius),
+      save_policy=lambda path, policy, metadata: policies.squashed_gaussian.save(
+          path, policy, metadata, radius),
       network=lambda network: dataclasses.replace(network, hidden=tuple(settings.hidden),
                                                   activation='relu'),
       describe=lambda settings: {'learner': settings.to_dict()}, num_threads=NUM_THREADS)

@@ -2,8 +2,8 @@
 
 This module is free of torch: environment worker processes import it to build their environments.
 `SelectorEnvironment` turns a goto environment into one whose action is a choice (do nothing, or
-primitive 1..K) and a scale in [0, 1], held for `act_every` control steps, and whose observation
-adds the command in the world frame.
+primitive 1..K) and a scale in [0, 1] (`primitives.compose`), held for `act_every` control steps,
+and whose observation adds the command in the world frame.
 """
 
 import dm_env
@@ -12,23 +12,7 @@ import numpy as np
 
 from agents.envs import environments
 from agents.envs import observations
-
-DO_NOTHING = 0  # Choice 0 is the zero action; choice i >= 1 runs primitive i - 1.
-
-
-def decode(action, num_primitives):
-  """(primitive index or None for "do nothing", scale in [0, 1]) from a selector action."""
-  choice = int(np.clip(np.rint(action[0]), 0, num_primitives))
-  scale = float(np.clip(action[1], 0.0, 1.0))
-  return (None if choice == DO_NOTHING else choice - 1), scale
-
-
-def compose(primitive_actions, action):
-  """The control a selector action means: scale times the chosen primitive's action, or zero."""
-  index, scale = decode(action, len(primitive_actions))
-  if index is None:
-    return np.zeros_like(primitive_actions[0])
-  return scale * primitive_actions[index]
+from agents.policies import primitives
 
 
 class SelectorEnvironment(dm_env.Environment):
@@ -40,11 +24,11 @@ class SelectorEnvironment(dm_env.Environment):
   reward * control_steps is the inner return and budgets can be counted in control steps.
   """
 
-  def __init__(self, environment, primitives, act_every=1):
+  def __init__(self, environment, stacked, act_every=1):
     if act_every < 1:
       raise ValueError(f'act_every must be at least 1, got {act_every}.')
     self._environment = environment
-    self._primitives = primitives
+    self._primitives = stacked  # StackedPrimitives.
     self._act_every = act_every
     self._timestep = None
     self.control_steps = 0
@@ -73,7 +57,7 @@ class SelectorEnvironment(dm_env.Environment):
       return self.reset()
     total, discount = 0.0, 1.0
     for self.control_steps in range(1, self._act_every + 1):
-      control = compose(self._primitives.actions(self._timestep.observation), action)
+      control = primitives.compose(self._primitives.actions(self._timestep.observation), action)
       self._timestep = self._environment.step(control)
       total += self._timestep.reward
       discount *= self._timestep.discount

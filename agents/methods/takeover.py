@@ -38,7 +38,6 @@ KEYS = ('joint_angles', 'joint_velocities', 'torso_height', 'torso_gravity', 'to
         'torso_angular_velocity', 'command')
 # --overlap: the learner updates on one rollout while the actor collects the next.
 OVERLAPS = True
-POLICY_KINDS = {}
 FINE_TUNES = True
 CONTROLLERS = {'takeover_walk': 'walk_takeover.pt'}
 

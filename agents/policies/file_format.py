@@ -7,11 +7,12 @@ contents, with metadata such as the task it was trained on), so it loads with
 callable has exactly the signature `dm_control.viewer.launch(env, policy=...)` expects.
 
 This module reads the 'gaussian' kind (one MLP policy: a primitive, a flat policy or a
-command-conditioned general policy) itself; the methods that write other kinds register their
-loaders (`agents/registry.py`). A file that references other policy files (a selector's
-primitives) names each by its path relative to itself, with its SHA-256, so that a replaced
-primitive is refused instead of silently driving a selector trained on another. References
-stay inside the referencing file's folder: `references` copies primitives from elsewhere beside it.
+command-conditioned general policy) itself; every other kind is registered where it is defined
+(`kinds`), so that loading a file imports no learning method. A file that references other policy
+files (a selector's primitives) names each by its path relative to itself, with its SHA-256, so
+that a replaced primitive is refused instead of silently driving a selector trained on another.
+References stay inside the referencing file's folder: `references` copies primitives from
+elsewhere beside it.
 
 Every field a loader reads is checked (`fields.field`), and a network is rebuilt only after its
 size and shapes are (`building`).
@@ -22,8 +23,8 @@ import hashlib
 import os
 
 from agents import networks
-from agents import registry
 from agents.policies import building
+from agents.policies import kinds
 from agents.policies.fields import field, is_dict, is_number
 from agents.policies.wrappers import (FixedHeading, GoalVelocity, PolicyFunction, PREVIOUS_ACTION,
                                       PreviousAction, StopAtGoal)
@@ -199,6 +200,9 @@ def _load_gaussian(path, state):
   return load_network_policy(path, state, networks.GaussianPolicy)
 
 
+kinds.register(GAUSSIAN, _load_gaussian)
+
+
 def load_policy(path):
   """Loads a policy file; returns `policy(time_step) -> action`."""
   return _from_state(path, checkpointing.load(path))
@@ -208,10 +212,9 @@ def _from_state(path, state):
   if not isinstance(state, dict) or state.get('format') != FORMAT:
     raise checkpointing.CheckpointError(f'{path!r} is not a locogen policy file.')
   kind = state.get('kind')
-  load = (_load_gaussian if kind == GAUSSIAN else
-          registry.policy_loader(kind) if isinstance(kind, str) else None)
+  load = kinds.loader(kind) if isinstance(kind, str) else None
   if state.get('version') != VERSION or load is None:
     raise checkpointing.CheckpointError(
         f'{path!r} has version {state.get("version")!r} and kind {kind!r}; this locogen reads '
-        f'version {VERSION} files of kinds {[GAUSSIAN, *registry.policy_kinds()]}.')
+        f'version {VERSION} files of kinds {list(kinds.names())}.')
   return load(path, state)

@@ -2,7 +2,8 @@
 
 This module is free of torch: environment worker processes import it to run the primitives next
 to their environments. `StackedPrimitives` holds K policies of one architecture as stacked numpy
-weights, so one batched forward pass gives all K actions.
+weights, so one batched forward pass gives all K actions. `compose` is what a selector's action
+makes of those actions, alike in its training environment and in its policy file.
 """
 
 import numpy as np
@@ -12,6 +13,8 @@ import locogen_suite
 
 # The primitive tasks, one per world heading the suite names.
 PRIMITIVE_TASKS = tuple(locogen_suite.HEADINGS)
+
+DO_NOTHING = 0  # A selector's choice 0 is the zero action; choice i >= 1 runs primitive i - 1.
 
 _ACTIVATIONS = {'tanh': np.tanh, 'relu': lambda x: np.maximum(x, 0.0),
                 'elu': lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0)))}
@@ -93,3 +96,18 @@ class StackedPrimitives:
     first = modules[0]
     return cls(names, first.config.obs_keys, mean, std, layers, first.config.activation,
                first.normalizer.clip, headings)
+
+
+def decode(action, num_primitives):
+  """(primitive index or None for "do nothing", scale in [0, 1]) from a selector action."""
+  choice = int(np.clip(np.rint(action[0]), 0, num_primitives))
+  scale = float(np.clip(action[1], 0.0, 1.0))
+  return (None if choice == DO_NOTHING else choice - 1), scale
+
+
+def compose(primitive_actions, action):
+  """The control a selector action means: scale times the chosen primitive's action, or zero."""
+  index, scale = decode(action, len(primitive_actions))
+  if index is None:
+    return np.zeros_like(primitive_actions[0])
+  return scale * primitive_actions[index]

@@ -14,7 +14,7 @@ from tests import helpers
 
 _REPO = helpers.REPO
 
-# A whole method: it writes a policy file of its own kind, which stands still.
+# A whole method: it writes a policy file of a kind it registers, which stands still.
 _TOY_METHOD = textwrap.dedent('''
     import numpy as np
     from agents import policies
@@ -38,7 +38,7 @@ _TOY_METHOD = textwrap.dedent('''
       return StandStill(state['metadata'])
 
 
-    POLICY_KINDS = {'toy': load}
+    policies.kinds.register('toy', load)
 
 
     def train(config, run, progress=True):
@@ -54,8 +54,9 @@ def _python(script, *args, env):
 
 def test_a_new_method_runs_through_run_evaluate_and_compare(tmp_path):
   (tmp_path / 'toy_method.py').write_text(_TOY_METHOD)
-  # The one registration line, for a module kept outside the repository.
-  env = dict(os.environ, LOCOGEN_METHODS='toy_method', MUJOCO_GL='egl',
+  # The registration lines, for a module kept outside the repository: its method and its kind.
+  env = dict(os.environ, LOCOGEN_METHODS='toy_method', LOCOGEN_POLICY_KINDS='toy_method',
+             MUJOCO_GL='egl',
              PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get('PYTHONPATH', '')]))
   workdir = tmp_path / 'run'
   trained = _python('run.py', '--task=goto', '--agent=toy', f'--workdir={workdir}',
@@ -87,8 +88,6 @@ def test_every_registered_method_declares_its_interface():
     # A learning method's builder, or a procedure of its own: one of the two.
     assert callable(getattr(module, 'builder', None)) != callable(getattr(module, 'train', None))
     assert module.TASKS is None or all(isinstance(t, str) for t in module.TASKS)
-    for kind, load in module.POLICY_KINDS.items():
-      assert registry.policy_loader(kind) is load
 
 
 def test_an_unknown_method_is_refused_with_the_valid_names():

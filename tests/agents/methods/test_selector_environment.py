@@ -1,5 +1,4 @@
-"""agents/methods/selector_environment.py: the selector's actions, decoded, composed and held for
-act_every steps."""
+"""agents/methods/selector_environment.py: the selector's actions held for act_every steps."""
 
 import numpy as np
 import pytest
@@ -9,19 +8,6 @@ from agents.methods import selector_environment
 from agents.policies import primitives
 import locogen_suite
 from tests.agents.helpers import primitive_files_of_four_networks  # pylint: disable=unused-import
-
-
-@pytest.mark.parametrize('action, expected', [
-    ([0, 0.7], (None, 0.7)), ([1, 0.7], (0, 0.7)), ([4, 0.2], (3, 0.2)),
-    ([3.6, 1.5], (3, 1.0)), ([-2, -1], (None, 0.0)), ([9, 0.5], (3, 0.5))])
-def test_selector_action_decoding(action, expected):
-  assert selector_environment.decode(np.array(action, float), 4) == expected
-
-
-def test_compose_scales_the_chosen_primitive_and_do_nothing_is_zero():
-  actions = np.arange(4 * 8, dtype=float).reshape(4, 8) / 32
-  np.testing.assert_array_equal(selector_environment.compose(actions, [2, 0.5]), 0.5 * actions[1])
-  np.testing.assert_array_equal(selector_environment.compose(actions, [0, 1.0]), np.zeros(8))
 
 
 def _selector_env(primitive_files, act_every, **task_kwargs):

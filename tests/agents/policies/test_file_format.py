@@ -15,9 +15,9 @@ import torch
 import agents
 from agents import networks
 from agents import policies
-from agents.methods import selector
-from agents.methods import steer
 from agents.policies import primitives
+from agents.policies import selector
+from agents.policies import steer
 from agents.utils import checkpointing
 import locogen_suite
 from tests import helpers

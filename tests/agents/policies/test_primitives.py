@@ -1,5 +1,5 @@
 """agents/policies/primitives.py: StackedPrimitives, the four primitives as one batched
-function."""
+function, and what a selector's action makes of their actions."""
 
 import numpy as np
 import pytest
@@ -44,3 +44,16 @@ def test_stacked_primitives_match_the_files(primitive_files):
   actions = stacked.actions(observation)
   for k, task in enumerate(loaded):
     np.testing.assert_allclose(actions[k], loaded[task].actions(observation), atol=1e-6)
+
+
+@pytest.mark.parametrize('action, expected', [
+    ([0, 0.7], (None, 0.7)), ([1, 0.7], (0, 0.7)), ([4, 0.2], (3, 0.2)),
+    ([3.6, 1.5], (3, 1.0)), ([-2, -1], (None, 0.0)), ([9, 0.5], (3, 0.5))])
+def test_selector_action_decoding(action, expected):
+  assert primitives.decode(np.array(action, float), 4) == expected
+
+
+def test_compose_scales_the_chosen_primitive_and_do_nothing_is_zero():
+  actions = np.arange(4 * 8, dtype=float).reshape(4, 8) / 32
+  np.testing.assert_array_equal(primitives.compose(actions, [2, 0.5]), 0.5 * actions[1])
+  np.testing.assert_array_equal(primitives.compose(actions, [0, 1.0]), np.zeros(8))

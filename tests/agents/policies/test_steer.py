@@ -1,4 +1,4 @@
-"""agents/methods/steer.py: the scripted `steer` controller's choices."""
+"""agents/policies/steer.py: the scripted `steer` controller's choices."""
 
 import math
 
@@ -6,7 +6,7 @@ import dm_env
 import numpy as np
 import pytest
 
-from agents.methods import steer
+from agents.policies import steer
 import locogen_suite
 
 
