@@ -34,7 +34,7 @@ from agents import networks
 from agents import policies
 from agents.envs import environments
 from agents.envs import observations
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments import training
 from agents.learners import ppo
 from agents.learners import regression
@@ -120,7 +120,7 @@ def penalized_adder(adder, primitive, general, weight, target, capacity):
 
 def train(config, run, progress=True):
   """Runs block-alternate training; returns the general policy's path."""
-  settings = experiment_config.settings(config, BlockAlternateConfig())
+  settings = overrides.settings(config, BlockAlternateConfig())
   settings.validate()
   torch.set_num_threads(1)
   paths = policies.primitive_paths(config.primitives, primitives.PRIMITIVE_TASKS)

@@ -42,7 +42,7 @@ from agents import networks
 from agents import policies
 from agents.envs import environments
 from agents.envs import observations
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments import training
 from agents.learners import regression
 from agents.planning import labels as labels_lib
@@ -165,7 +165,7 @@ def goto_metrics(policy, domain, episodes, seed):
 
 def train(config, run, progress=True):
   """Runs Algorithm 1; returns the general policy's path."""
-  settings = experiment_config.settings(config, BlockAlternateTOConfig())
+  settings = overrides.settings(config, BlockAlternateTOConfig())
   settings.validate()
   torch.set_num_threads(1)  # The planner's rollout threads get the cores.
   tasks = list(primitives.PRIMITIVE_TASKS)

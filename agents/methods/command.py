@@ -21,7 +21,7 @@ import os
 
 from agents import command_to_goto
 from agents import policies
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments.builder import Builder
 from agents.learners import ppo as ppo_learner
 from agents.methods import ppo
@@ -51,7 +51,7 @@ def goto_file(policy_path):
 
 
 def builder(config):
-  settings = experiment_config.settings(config, ppo_learner.PPOConfig())
+  settings = overrides.settings(config, ppo_learner.PPOConfig())
   task_kwargs = dict(config.task_kwargs)
   task_kwargs.setdefault('curriculum', CURRICULUM)
 

@@ -30,7 +30,7 @@ from agents import networks
 from agents import policies
 from agents.envs import environments
 from agents.envs import observations
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments import training
 from agents.learners import regression
 from agents.planning import planner as planner_lib
@@ -92,7 +92,7 @@ def _run_student(policy, domain, task, episodes, seed):
 
 
 def train(config, run, progress=True):
-  settings = experiment_config.settings(config, DistillConfig())
+  settings = overrides.settings(config, DistillConfig())
   settings.validate()
   torch.set_num_threads(1)  # The planner's rollout threads get the cores.
   env = locogen_suite.load(config.domain, config.task,

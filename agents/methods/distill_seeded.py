@@ -32,7 +32,7 @@ import torch
 from agents import networks
 from agents import policies
 from agents.comparison import runner as comparison
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments import training
 from agents.learners import regression
 from agents.planning import labels as labels_lib
@@ -104,7 +104,7 @@ def _moving(run, config, settings):
 
 
 def train(config, run, progress=True):
-  settings = experiment_config.settings(config, DistillSeededConfig())
+  settings = overrides.settings(config, DistillSeededConfig())
   settings.validate()
   torch.set_num_threads(1)
   start_path = config.init_policy or os.path.join(config.primitives, START)

@@ -1,7 +1,7 @@
 """`ppo`: one Gaussian policy trained with PPO on the task; the primitives are trained so."""
 
 from agents import adders
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments.builder import Builder
 from agents.learners import ppo
 
@@ -39,5 +39,5 @@ def learner_factory(config, settings, make_policy=None):
 
 
 def builder(config):
-  settings = experiment_config.settings(config, ppo.PPOConfig())
+  settings = overrides.settings(config, ppo.PPOConfig())
   return Builder(settings, learner_factory(config, settings))

@@ -1,7 +1,7 @@
 """`reinforce`: the original study's method, REINFORCE with a value baseline, and its settings."""
 
 from agents import adders
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments.builder import Builder
 from agents.learners import reinforce
 
@@ -17,7 +17,7 @@ CONTROLLERS = {}
 
 
 def builder(config):
-  settings = experiment_config.settings(config, reinforce.ReinforceConfig())
+  settings = overrides.settings(config, reinforce.ReinforceConfig())
 
   def make_learner(network, unused_control_steps):
     # One update per batch of `batch_size` steps, over all environments.

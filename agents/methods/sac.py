@@ -12,7 +12,7 @@ import dataclasses
 from agents import adders
 from agents import agent as agent_lib
 from agents import policies
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments import training
 from agents.experiments.builder import Builder
 from agents.learners import sac
@@ -29,7 +29,7 @@ NUM_THREADS = 1
 
 
 def builder(config):
-  settings = experiment_config.settings(
+  settings = overrides.settings(
       config, dataclasses.replace(sac.SACConfig(), hidden=tuple(config.hidden)))
   radius = training.stop_radius(config)
 

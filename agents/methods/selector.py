@@ -10,7 +10,7 @@ primitives walk in.
 import functools
 
 from agents import policies
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments.builder import Builder
 from agents.learners import ppo
 from agents.methods import ppo as ppo_method
@@ -35,7 +35,7 @@ def builder(config):
       selector_environment.make_environment, config.domain, config.task,
       dict(config.task_kwargs), config.seed, stacked, config.act_every)
   make_policy = functools.partial(policies.selector.HybridPolicy, num_choices=len(stacked) + 1)
-  settings = experiment_config.settings(config, ppo.PPOConfig())
+  settings = overrides.settings(config, ppo.PPOConfig())
   return Builder(
       settings, ppo_method.learner_factory(config, settings, make_policy),
       save_policy=lambda path, policy, metadata: policies.selector.save(

@@ -21,7 +21,7 @@ import os
 
 from agents import policies
 from agents.envs import environments
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.experiments.builder import Builder
 from agents.learners import ppo as ppo_learner
 from agents.methods import ppo
@@ -50,7 +50,7 @@ def primitive_file(policy_path, task):
 
 def builder(config):
   radius = environments.task_facts(config.domain, 'goto').goal_radius
-  settings = experiment_config.settings(config, ppo_learner.PPOConfig())
+  settings = overrides.settings(config, ppo_learner.PPOConfig())
 
   def save_policy(path, policy, metadata):
     policies.save_policy(path, policy, metadata, stop_at_goal=radius)

@@ -16,7 +16,7 @@ from agents import environment_loop
 from agents import experiments
 from agents import networks
 from agents.envs import vector_env
-from agents.experiments import config as experiment_config
+from agents.experiments import overrides
 from agents.learners import ppo
 from agents.methods import block_alternate
 from agents.utils import checkpointing
@@ -90,8 +90,8 @@ def test_block_alternate_settings_are_checked():
     block_alternate.BlockAlternateConfig(regression_target='median').validate()
   defaults = block_alternate.BlockAlternateConfig()
   with pytest.raises(ValueError, match='Unknown BlockAlternateConfig field'):
-    experiment_config.override(defaults, {'lambda': '1'})
-  assert experiment_config.override(defaults, {'general_hidden': '64x32'}).general_hidden == (64, 32)
+    overrides.override(defaults, {'lambda': '1'})
+  assert overrides.override(defaults, {'general_hidden': '64x32'}).general_hidden == (64, 32)
 
 
 def test_block_alternate_fine_tunes_fixed_heading_primitives_and_sees_the_tilt(primitive_files,
