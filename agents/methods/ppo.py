@@ -18,7 +18,6 @@ RECIPES = {
 }
 # --overlap: the learner updates on one rollout while the actor collects the next.
 OVERLAPS = True
-POLICY_KINDS = {}
 # --init_policy starts the run from a policy file's network (training.initialize_policy).
 FINE_TUNES = True
 # The joystick's controller, goto_command.pt, is the command method's (agents/methods/command.py).
