@@ -239,6 +239,7 @@ def summarize(results: Sequence[dict]) -> dict:
   metrics = {'episodes': len(results),
              'mean_return': float(np.mean([r['return'] for r in results])),
              'mean_speed': float(np.mean([r['speed'] for r in results])),
+             'slowest_speed': float(np.min([r['speed'] for r in results])),
              'mean_drift': float(np.mean([r['drift'] for r in results])),
              'fall_rate': float(np.mean([r['fell'] for r in results])),
              'divergence_rate': float(np.mean([r['diverged'] for r in results]))}

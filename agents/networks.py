@@ -13,7 +13,43 @@ from torch import nn
 
 from agents.envs import observations
 
-ACTIVATIONS = {'tanh': nn.Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}
+def _sigmoid_tanh(x):
+  return torch.sigmoid(2 * x).mul_(2).sub_(1)
+
+
+class _SigmoidTanhFunction(torch.autograd.Function):
+  """tanh(x) = 2 sigmoid(2x) - 1, with tanh's own gradient, (1 - y^2) g."""
+
+  @staticmethod
+  def forward(ctx, x):
+    y = _sigmoid_tanh(x)
+    ctx.save_for_backward(y)
+    return y
+
+  @staticmethod
+  def backward(ctx, grad):
+    y, = ctx.saved_tensors
+    return grad * (1 - y * y)
+
+
+class Tanh(nn.Module):
+  """tanh, computed as 2 sigmoid(2x) - 1 while training.
+
+  On this CPU build torch.tanh costs 8x torch.sigmoid (171 against 22 us for 1024 x 64), and
+  PPO's update spends a fifth of its time in it. The identity differs from torch.tanh by at most
+  2e-7 (float32 rounding); evaluation (eval mode) keeps torch.tanh, so a saved policy acts to
+  the bit as before. benchmarks/behaviour_traces.py --tolerance states what training moves.
+  """
+
+  def forward(self, x):
+    if not self.training:
+      return torch.tanh(x)
+    if torch.is_grad_enabled() and x.requires_grad:
+      return _SigmoidTanhFunction.apply(x)
+    return _sigmoid_tanh(x)
+
+
+ACTIVATIONS = {'tanh': Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}
 
 
 @dataclasses.dataclass
@@ -115,7 +151,10 @@ class GaussianPolicy(nn.Module):
 
   def distribution(self, obs):
     mean = self.mean(self.features(obs))
-    return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+    # Unvalidated: the checks of loc and scale cost a tenth of a PPO minibatch, and the scale is
+    # exp(log_std), positive by construction.
+    return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean),
+                                      validate_args=False)
 
   def forward(self, obs):
     """Returns the deterministic action (the mean)."""
@@ -137,11 +176,13 @@ _HALF_LOG_TWO_PI = 0.5 * float(np.log(2 * np.pi))
 
 
 class ValueNetwork(nn.Module):
-  """A state-value function; it reads the policy's normaliser so both see the same inputs."""
+  """A state-value function; it reads the policy's normaliser so both see the same inputs.
+  `hidden` sizes its layers where they differ from the policy's (a small policy beside a wide
+  critic, as Brax trains its Ant); None takes the policy's."""
 
-  def __init__(self, config: NetworkConfig, normalizer: Normalizer):
+  def __init__(self, config: NetworkConfig, normalizer: Normalizer, hidden=None):
     super().__init__()
-    self.net = NoisyMLP(config.obs_dim, config.hidden, 1, config.activation)
+    self.net = NoisyMLP(config.obs_dim, tuple(hidden or config.hidden), 1, config.activation)
     self._normalizer = [normalizer]  # A list, so the normaliser is not saved twice.
 
   def forward(self, obs):

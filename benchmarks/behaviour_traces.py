@@ -6,6 +6,11 @@ the same install, the two trace files must be equal bit for bit:
   python benchmarks/behaviour_traces.py --out=/tmp/before.npz        # at the commit before
   python benchmarks/behaviour_traces.py --out=/tmp/after.npz --compare=/tmp/before.npz
 
+A change that moves only float rounding (an op computed another way) is compared with
+`--tolerance=T`: numbers (the logs' columns included) may then differ by at most T, relative to
+max(1, |value|), and it prints the largest difference of each trace that is not equal bit for
+bit.
+
 A controller's trace is its actions, rewards and observations over `--steps` control steps of
 its task from seed 0 (the planner's over fewer). A method's trace is every tensor of the policy
 file a tiny run writes (a few thousand steps, 2 environments, one process) and its learner log
@@ -39,6 +44,8 @@ except ImportError:
 FLAGS = flags.FLAGS
 flags.DEFINE_string('out', None, 'Where to write the traces (.npz).', required=True)
 flags.DEFINE_string('compare', None, 'A trace file to compare with, bit for bit.')
+flags.DEFINE_float('tolerance', 0.0, 'With --compare: the largest difference allowed, relative '
+                   'to max(1, |value|); 0 asks for equality bit for bit.', lower_bound=0.0)
 flags.DEFINE_integer('steps', 60, 'Control steps per controller.', lower_bound=1)
 flags.DEFINE_string('only', '', 'Comma-separated trace-name prefixes to record (default all).')
 
@@ -171,12 +178,42 @@ def _tensors(value, prefix=''):
   return found
 
 
-def compare(traces, other):
-  differ = sorted(set(traces) ^ set(other))
+def _numbers(array):
+  """`array` as float64, its strings (the logs' cells) parsed; None where it holds text."""
+  try:
+    return np.asarray(array, dtype=np.float64)
+  except ValueError:
+    return None
+
+
+def difference(a, b):
+  """The largest difference of two traces relative to max(1, |b|); inf when they cannot be
+  compared as numbers (other shapes, text that differs)."""
+  if a.shape != b.shape:
+    return np.inf
+  x, y = _numbers(a), _numbers(b)
+  if x is None or y is None:
+    return 0.0 if np.array_equal(a, b) else np.inf
+  if x.size == 0:
+    return 0.0
+  both_nan = np.isnan(x) & np.isnan(y)
+  gap = np.where(both_nan, 0.0, np.abs(x - y) / np.maximum(1.0, np.abs(y)))
+  return float(np.nan_to_num(gap, nan=np.inf).max())
+
+
+def compare(traces, other, tolerance=0.0):
+  """[(name, largest difference)] of the traces that are not equal bit for bit and differ by
+  more than `tolerance` (inf: missing from one side)."""
+  differ = [(key, np.inf) for key in sorted(set(traces) ^ set(other))]
   for key in sorted(set(traces) & set(other)):
     a, b = traces[key], other[key]
-    if a.shape != b.shape or a.dtype != b.dtype or not np.array_equal(a, b):
-      differ.append(key)
+    if a.shape == b.shape and a.dtype == b.dtype and np.array_equal(a, b):
+      continue
+    gap = difference(a, b)
+    if not tolerance or gap > tolerance:
+      differ.append((key, gap))
+    else:
+      print(f'  within tolerance: {key} (largest difference {gap:.2e})')
   return differ
 
 
@@ -193,13 +230,14 @@ def main(argv):
       other = {key: f[key] for key in f.files}
     if FLAGS.only:
       other = {key: value for key, value in other.items() if _wanted(key)}
-    differ = compare(traces, other)
+    differ = compare(traces, other, FLAGS.tolerance)
     if differ:
       print(f'{len(differ)} of {len(traces)} traces differ from {FLAGS.compare}:')
-      for key in differ:
-        print(f'  {key}')
+      for key, gap in differ:
+        print(f'  {key} (largest difference {gap:.2e})')
       sys.exit(1)
-    print(f'all {len(traces)} traces equal {FLAGS.compare} bit for bit')
+    print(f'all {len(traces)} traces equal {FLAGS.compare} '
+          + (f'within {FLAGS.tolerance:g}' if FLAGS.tolerance else 'bit for bit'))
 
 
 if __name__ == '__main__':

@@ -38,11 +38,13 @@ class OnPolicyLearner(core.Learner):
   """
 
   def __init__(self, network_config, dataset, learning_rate, discount, gae_lambda, seed=0,
-               reward_scale=1.0, total_updates=None, make_policy=networks.GaussianPolicy):
+               reward_scale=1.0, total_updates=None, make_policy=networks.GaussianPolicy,
+               value_hidden=None):
     torch.manual_seed(seed)
     self.network_config = network_config
     self.policy = make_policy(network_config)
-    self.value = networks.ValueNetwork(network_config, self.policy.normalizer)
+    self.value = networks.ValueNetwork(network_config, self.policy.normalizer, value_hidden)
+    self._value_hidden = tuple(value_hidden or network_config.hidden)
     # The fused kernel: the same update to rounding, in 11% less CPU time per PPO update than
     # the loop over parameters that is CPU's default (benchmarks/README.md, ppo_throughput.py).
     self.optimizer = torch.optim.Adam(
@@ -115,12 +117,17 @@ class OnPolicyLearner(core.Learner):
   def save(self):
     return {'policy': self.policy.state_dict(), 'value': self.value.state_dict(),
             'optimizer': self.optimizer.state_dict(), 'num_updates': self.num_updates,
-            'network_config': self.network_config.to_dict()}
+            'network_config': self.network_config.to_dict(),
+            'value_hidden': list(self._value_hidden)}
 
   def restore(self, state):
     saved = networks.NetworkConfig.from_dict(state['network_config'])
     if saved != self.network_config:
       raise ValueError(f'Checkpoint was made for network {saved}, not {self.network_config}.')
+    value_hidden = tuple(state.get('value_hidden', saved.hidden))  # Older files: the policy's.
+    if value_hidden != self._value_hidden:
+      raise ValueError(f'Checkpoint was made with value layers {list(value_hidden)}, not '
+                       f'{list(self._value_hidden)}.')
     self.policy.load_state_dict(state['policy'])
     self.value.load_state_dict(state['value'])
     self.optimizer.load_state_dict(state['optimizer'])

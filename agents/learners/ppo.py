@@ -52,6 +52,9 @@ class PPOConfig:
   # starting policy, which (with its observation statistics) stays as it was. A fresh critic's
   # first advantages are noise that would move a warm-started walker away from its gait.
   value_warmup_updates: int = 0
+  # The value network's layers, e.g. (256, 256, 256); empty: the policy's. Written 256x256x256
+  # in --learner. The critic only trains, so a wide one costs update time, not policy size.
+  value_hidden: tuple = ()
 
 
 def clipped_surrogate(log_prob, old_log_prob, advantage, clip_epsilon):
@@ -88,7 +91,7 @@ class PPOLearner(on_policy.OnPolicyLearner):
     super().__init__(network_config, dataset, config.learning_rate, config.discount,
                      config.gae_lambda, seed, config.reward_scale,
                      total_updates if config.anneal_learning_rate and not config.target_kl
-                     else None, make_policy)
+                     else None, make_policy, value_hidden=config.value_hidden)
     self.config = config
 
   def step(self, rollout=None):

@@ -161,6 +161,7 @@ def test_summarize_averages_and_counts_falls():
   metrics = episode.summarize(results)
   assert metrics['mean_return'] == 2.0 and metrics['mean_speed'] == 1.5
   assert metrics['mean_drift'] == pytest.approx(0.2) and metrics['fall_rate'] == 0.5
+  assert metrics['slowest_speed'] == 1.0  # The slowest episode, not the first or the mean.
 
 
 def test_evaluate_runs_a_real_goto_episode():

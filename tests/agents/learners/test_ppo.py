@@ -224,3 +224,23 @@ def test_the_value_warmup_leaves_an_adaptive_learning_rate_where_it_was():
   environment_loop.EnvironmentLoop(vector_env.batched(fake_envs.make_reach, 8), agent).run(
       num_steps=8 * 32 * 5)
   assert [m['learning_rate'] for m in logged] == [1e-3] * 5
+
+
+def test_the_value_network_takes_its_own_layers():
+  learner, _ = _reach_learner(value_hidden=(32, 8))
+  sizes = [layer.out_features for layer in learner.value.net.hidden]
+  assert sizes == [32, 8] and learner.policy.mean.hidden[0].out_features == 16
+  default, _ = _reach_learner()
+  assert [layer.out_features for layer in default.value.net.hidden] == [16, 16]
+
+
+def test_a_checkpoint_of_other_value_layers_is_refused_and_an_old_one_restores():
+  wide, _ = _reach_learner(value_hidden=(32,))
+  state = wide.save()
+  assert state['value_hidden'] == [32]
+  narrow, _ = _reach_learner()
+  with pytest.raises(ValueError, match='value layers'):
+    narrow.restore(state)
+  old = narrow.save()
+  del old['value_hidden']  # Checkpoints written before value_hidden: the policy's layers.
+  _reach_learner()[0].restore(old)
