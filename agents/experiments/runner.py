@@ -8,6 +8,7 @@ import os
 from agents import episode
 from agents import policies
 from agents import registry
+from agents.experiments import phased
 from agents.experiments import run_directory
 from agents.experiments import training
 from agents.experiments.config import check, resolved
@@ -41,7 +42,9 @@ def train(config, progress=True):
   with run_directory.RunDirectory(workdir, config.resume) as run:
     if hasattr(method, 'builder'):  # A learning method: the shared loop runs its parts.
       policy_path = training.train(config, run, method.builder(config), progress)
-    else:  # A method with a procedure of its own (cycles, planner labels, no learning at all).
+    elif hasattr(method, 'Learner'):  # A phased method: the shared procedure runs its phases.
+      policy_path = phased.train(config, run, method.Learner, progress)
+    else:  # A method with a procedure of its own (steer, which learns nothing).
       policy_path = method.train(config, run, progress)
   if progress:
     print(f'policy: {policy_path}')

@@ -20,7 +20,6 @@ for bit.
 
 import dataclasses
 import functools
-import os
 import time
 
 import numpy as np
@@ -35,13 +34,12 @@ from agents import policies
 from agents.envs import environments
 from agents.envs import observations
 from agents.experiments import overrides
+from agents.experiments import phased
 from agents.experiments import training
 from agents.learners import ppo
 from agents.learners import regression
 from agents.policies import primitives
-from agents.utils import checkpointing
 from agents.utils import counting
-from agents.utils import loggers
 
 NAME = 'block_alternate'
 HELP = 'Approach 3 of the study: primitives and a general policy, trained in turn'
@@ -118,127 +116,121 @@ def penalized_adder(adder, primitive, general, weight, target, capacity):
   return adders.RecordingAdder(shaped, pair, capacity), shaped
 
 
-def train(config, run, progress=True):
-  """Runs block-alternate training; returns the general policy's path."""
-  settings = overrides.settings(config, BlockAlternateConfig())
-  settings.validate()
-  torch.set_num_threads(1)
-  paths = policies.primitive_paths(config.primitives, primitives.PRIMITIVE_TASKS)
-  # A primitive of a fixed heading is its network, run here on its own task, whose command is
-  # that heading.
-  pretrained = {task: policies.without_fixed_heading(policies.load_policy(path))
-                for task, path in paths.items()}
-  envs = {task: training.batched_environment(config, functools.partial(
-      environments.make_environment, config.domain, task, {}, config.seed + i))
-          for i, task in enumerate(paths)}
-  try:
-    return _train(config, settings, run, pretrained, envs, progress)
-  finally:
-    for env in envs.values():
-      env.close()
+class Learner(phased.Learner):
+  """pi and a PPO learner per primitive; a phase is one primitive's RL (in cycle 0, a recording
+  of it), and the cycle's last phase ends with pi's regression onto them all."""
+  LOG = LOG
 
+  def __init__(self, config, run, resources):
+    super().__init__(config, run)
+    self.settings = settings = overrides.settings(config, BlockAlternateConfig())
+    settings.validate()
+    paths = policies.primitive_paths(config.primitives, primitives.PRIMITIVE_TASKS)
+    # A primitive of a fixed heading is its network, run here on its own task, whose command is
+    # that heading.
+    pretrained = {task: policies.without_fixed_heading(policies.load_policy(path))
+                  for task, path in paths.items()}
+    self.envs = {}
+    for i, task in enumerate(paths):
+      self.envs[task] = training.batched_environment(config, functools.partial(
+          environments.make_environment, config.domain, task, {}, config.seed + i))
+      resources.callback(self.envs[task].close)
+    self.tasks = tasks = list(self.envs)
+    spec = self.envs[tasks[0]].observation_spec()
+    general_keys = tuple(spec)  # Proprioception and the command.
+    if settings.general_orientation == 'tilt':
+      general_keys = tuple('torso_gravity' if k == 'torso_orientation' else k
+                           for k in general_keys)
+    self.general = networks.GaussianPolicy(networks.NetworkConfig(
+        obs_keys=general_keys, obs_dim=networks.observation_size(spec, general_keys),
+        action_dim=self.envs[tasks[0]].action_spec().shape[0],
+        hidden=tuple(settings.general_hidden), activation='tanh'))
+    self.general.eval()
+    learner_config = dataclasses.replace(ppo.PPOConfig(), learning_rate=settings.rl_learning_rate,
+                                         anneal_learning_rate=False)
+    self.learners, self.rollouts = {}, {}
+    for i, task in enumerate(tasks):
+      rollout = adders.RolloutAdder(learner_config.rollout_length)
+      learner = ppo.PPOLearner(pretrained[task].policy.config, rollout, learner_config,
+                               seed=config.seed + i)
+      learner.policy.load_state_dict(pretrained[task].policy.state_dict())
+      self.learners[task], self.rollouts[task] = learner, rollout
 
-def _train(config, settings, run, pretrained, envs, progress):
-  tasks = list(envs)
-  spec = envs[tasks[0]].observation_spec()
-  general_keys = tuple(spec)  # Proprioception and the command.
-  if settings.general_orientation == 'tilt':
-    general_keys = tuple('torso_gravity' if k == 'torso_orientation' else k for k in general_keys)
-  general = networks.GaussianPolicy(networks.NetworkConfig(
-      obs_keys=general_keys, obs_dim=networks.observation_size(spec, general_keys),
-      action_dim=envs[tasks[0]].action_spec().shape[0], hidden=tuple(settings.general_hidden),
-      activation='tanh'))
-  general.eval()
-  learner_config = dataclasses.replace(ppo.PPOConfig(), learning_rate=settings.rl_learning_rate,
-                                       anneal_learning_rate=False)
-  learners, rollouts = {}, {}
-  for i, task in enumerate(tasks):
-    rollout = adders.RolloutAdder(learner_config.rollout_length)
-    learner = ppo.PPOLearner(pretrained[task].policy.config, rollout, learner_config,
-                             seed=config.seed + i)
-    learner.policy.load_state_dict(pretrained[task].policy.state_dict())
-    learners[task], rollouts[task] = learner, rollout
+    self.phases = [(cycle, task) for cycle in range(settings.num_cycles + 1) for task in tasks]
+    self.num_phases = len(self.phases)
+    self.description = {'agent': NAME, 'tasks': tasks,
+                        'settings': {k: list(v) if isinstance(v, tuple) else v
+                                     for k, v in dataclasses.asdict(settings).items()}}
+    self.metadata['primitives'] = tasks
+    self.counter = counting.Counter()
+    self.phases_done, self.data = 0, {}
+    self.radius = environments.task_facts(config.domain, 'goto').goal_radius
+    self.collect_steps = -(-settings.samples_per_primitive // config.num_envs)  # Ceiling division.
 
-  phases = [(cycle, task) for cycle in range(settings.num_cycles + 1) for task in tasks]
-  description = {'agent': NAME, 'tasks': tasks,
-                 'settings': {k: list(v) if isinstance(v, tuple) else v
-                              for k, v in dataclasses.asdict(settings).items()}}
-  counter = counting.Counter()
-  done, data = 0, {}
-  state = run.restore(description)
-  if state is not None:
-    general.load_state_dict(state['general'])
-    for task in tasks:
-      learners[task].restore(state['learners'][task])
-    counter.restore(state['counter'])
-    done = int(state['phases_done'])
-    data = {task: (pair[0].numpy(), pair[1].numpy()) for task, pair in state['data'].items()}
-    training.restore_random_state(state.get('random'), [envs[task] for task in tasks])
+  def restore(self, state):
+    self.general.load_state_dict(state['general'])
+    for task in self.tasks:
+      self.learners[task].restore(state['learners'][task])
+    self.counter.restore(state['counter'])
+    self.phases_done = int(state['phases_done'])
+    self.data = {task: (pair[0].numpy(), pair[1].numpy()) for task, pair in state['data'].items()}
+    training.restore_random_state(state.get('random'), list(self.envs.values()))
+    return self.phases_done
 
-  metadata = dict(training.policy_metadata(config, run), primitives=tasks,
-                  training_log=run.file(LOG + '.csv'))
-  radius = environments.task_facts(config.domain, 'goto').goal_radius
+  def save(self):
+    return {
+        'general': self.general.state_dict(), 'phases_done': self.phases_done,
+        'learners': {task: learner.save() for task, learner in self.learners.items()},
+        'counter': self.counter.save(), 'time': time.time(),
+        'updates': sum(learner.num_updates for learner in self.learners.values()),
+        'random': training.random_state(list(self.envs.values())),
+        'data': {t: (torch.from_numpy(x), torch.from_numpy(y)) for t, (x, y) in self.data.items()}}
 
-  def save(phases_done):
-    checkpointing.save({
-        'run': description, 'general': general.state_dict(), 'phases_done': phases_done,
-        'learners': {task: learner.save() for task, learner in learners.items()},
-        'counter': counter.save(), 'time': time.time(),
-        'updates': sum(learner.num_updates for learner in learners.values()),
-        'random': training.random_state([envs[task] for task in tasks]),
-        'data': {t: (torch.from_numpy(x), torch.from_numpy(y)) for t, (x, y) in data.items()}},
-                       run.checkpoint_path)
+  def progress(self):
+    settings = self.settings
+    total = len(self.tasks) * (settings.num_cycles * settings.rl_steps +
+                               self.collect_steps * self.config.num_envs)
+    return self.counter.get_counts().get('steps', 0), total
+
+  def step(self, index, bar, checkpoint):
+    del checkpoint  # A phase resumes from its start.
+    settings, counter = self.settings, self.counter
+    cycle, task = self.phases[index]
+    learner, env = self.learners[task], self.envs[task]
+    self.rollouts[task].reset()
+    recorder, shaped = penalized_adder(self.rollouts[task], learner.policy, self.general,
+                                       settings.penalty, settings.regression_target,
+                                       settings.samples_per_primitive)
+    actor = actors.GaussianActor(learner.policy, variable_source=learner, adder=recorder,
+                                 action_spec=env.action_spec())
+    if cycle == 0:  # Warm start: record the pretrained primitive; nothing learns.
+      loop = environment_loop.EnvironmentLoop(env, actor, counter=counter, logger=bar,
+                                              should_update=False)
+      results = loop.run(num_steps=self.collect_steps * self.config.num_envs)
+    else:
+      agent = agent_lib.Agent(actor, learner, self.rollouts[task])
+      loop = environment_loop.EnvironmentLoop(env, agent, counter=counter, logger=bar)
+      results = loop.run(num_steps=settings.rl_steps)
+    self.data[task] = recorder.data()
+    row = {'cycle': cycle, 'task': task, 'steps': counter.get_counts().get('steps', 0),
+           'episodes': len(results), 'penalty': shaped.mean_cost,
+           'episode_return': _mean([r['episode_return'] for r in results]),
+           'speed': _mean([r['speed'] for r in results]),
+           'regression_loss': float('nan')}
+    if task == self.tasks[-1]:  # The cycle's last primitive: fit pi to all of them.
+      inputs = np.concatenate([self.data[t][0] for t in self.tasks])
+      targets = np.concatenate([self.data[t][1] for t in self.tasks])
+      row['regression_loss'] = regression.regress(
+          self.general, inputs, targets, settings.regression_epochs,
+          settings.regression_batch_size, settings.regression_learning_rate,
+          seed=self.config.seed + cycle)
+      self.data = {}
+    self.phases_done = index + 1
+    return row
+
+  def save_policy(self, path):
     # pi learned walk-along-command from the walk primitives; on goto it must be told to stop.
-    policies.save_policy(run.policy_path, general, metadata, stop_at_goal=radius)
-
-  collect_steps = -(-settings.samples_per_primitive // config.num_envs)  # Ceiling division.
-  total = len(tasks) * (settings.num_cycles * settings.rl_steps + collect_steps * config.num_envs)
-  bar = loggers.ProgressBar(total, counter.get_counts().get('steps', 0)) if progress else None
-  log = run.logger(LOG)
-  try:
-    for index in range(done, len(phases)):
-      cycle, task = phases[index]
-      learner = learners[task]
-      rollouts[task].reset()
-      recorder, shaped = penalized_adder(rollouts[task], learner.policy, general,
-                                         settings.penalty, settings.regression_target,
-                                         settings.samples_per_primitive)
-      actor = actors.GaussianActor(learner.policy, variable_source=learner, adder=recorder,
-                                   action_spec=envs[task].action_spec())
-      if cycle == 0:  # Warm start: record the pretrained primitive; nothing learns.
-        loop = environment_loop.EnvironmentLoop(envs[task], actor, counter=counter, logger=bar,
-                                                should_update=False)
-        results = loop.run(num_steps=collect_steps * config.num_envs)
-      else:
-        agent = agent_lib.Agent(actor, learner, rollouts[task])
-        loop = environment_loop.EnvironmentLoop(envs[task], agent, counter=counter, logger=bar)
-        results = loop.run(num_steps=settings.rl_steps)
-      data[task] = recorder.data()
-      row = {'cycle': cycle, 'task': task, 'steps': counter.get_counts().get('steps', 0),
-             'episodes': len(results), 'penalty': shaped.mean_cost,
-             'episode_return': _mean([r['episode_return'] for r in results]),
-             'speed': _mean([r['speed'] for r in results]),
-             'regression_loss': float('nan')}
-      if task == tasks[-1]:  # The cycle's last primitive: fit pi to all of them.
-        inputs = np.concatenate([data[t][0] for t in tasks])
-        targets = np.concatenate([data[t][1] for t in tasks])
-        row['regression_loss'] = regression.regress(
-            general, inputs, targets, settings.regression_epochs,
-            settings.regression_batch_size, settings.regression_learning_rate,
-            seed=config.seed + cycle)
-        data = {}
-      log.write(row)
-      if progress:
-        print(f'\ncycle {cycle} {task}: ' + ', '.join(
-            f'{k} {v:.3g}' for k, v in row.items() if isinstance(v, float)), flush=True)
-      save(index + 1)
-  finally:
-    log.close()
-    if bar is not None:
-      bar.close()
-  if not os.path.exists(run.policy_path):
-    save(len(phases))
-  return run.policy_path
+    policies.save_policy(path, self.general, self.metadata, stop_at_goal=self.radius)
 
 
 def _mean(values):
