@@ -10,6 +10,7 @@ import textwrap
 import pytest
 
 from agents import registry
+from agents.experiments import phased
 from tests import helpers
 
 _REPO = helpers.REPO
@@ -85,8 +86,11 @@ def test_a_new_method_runs_through_run_evaluate_and_compare(tmp_path):
 def test_every_registered_method_declares_its_interface():
   for name, module in registry.methods().items():
     assert module.NAME == name
-    # A learning method's builder, or a procedure of its own: one of the two.
-    assert callable(getattr(module, 'builder', None)) != callable(getattr(module, 'train', None))
+    # A learning method's builder, a phased method's Learner, or a procedure of its own: one.
+    entries = [callable(getattr(module, entry, None)) for entry in ('builder', 'Learner', 'train')]
+    assert sum(entries) == 1, name
+    if entries[1]:
+      assert issubclass(module.Learner, phased.Learner), name
     assert module.TASKS is None or all(isinstance(t, str) for t in module.TASKS)
 
 
