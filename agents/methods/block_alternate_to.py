@@ -32,7 +32,6 @@ each primitive's labelling, so a kill loses at most one phase, and --resume goes
 import dataclasses
 import math
 import os
-import time
 
 import numpy as np
 import torch
@@ -43,13 +42,12 @@ from agents import policies
 from agents.envs import environments
 from agents.envs import observations
 from agents.experiments import overrides
+from agents.experiments import phased
 from agents.experiments import training
 from agents.learners import regression
 from agents.planning import labels as labels_lib
 from agents.planning import planner as planner_lib
 from agents.policies import primitives
-from agents.utils import checkpointing
-from agents.utils import loggers
 import locogen_suite
 
 NAME = 'block_alternate_to'
@@ -163,117 +161,117 @@ def goto_metrics(policy, domain, episodes, seed):
   return {'goto_success': successes / episodes, 'goto_falls': falls / episodes}
 
 
-def train(config, run, progress=True):
-  """Runs Algorithm 1; returns the general policy's path."""
-  settings = overrides.settings(config, BlockAlternateTOConfig())
-  settings.validate()
-  torch.set_num_threads(1)  # The planner's rollout threads get the cores.
-  tasks = list(primitives.PRIMITIVE_TASKS)
-  probe = locogen_suite.load(config.domain, tasks[0])
-  spec, action_size = probe.observation_spec(), probe.action_spec().shape[0]
-  probe.close()
-  keys = tuple(spec)  # Proprioception and the command: the egocentric heading.
-  if settings.yaw_invariant:
-    keys = tuple('torso_gravity' if k == 'torso_orientation' else k for k in keys)
-  general = networks.GaussianPolicy(networks.NetworkConfig(
-      obs_keys=keys, obs_dim=networks.observation_size(spec, keys), action_dim=action_size,
-      hidden=tuple(settings.general_hidden), activation='tanh')).eval()
-  start = None
-  if config.init_policy:
-    start = _start_network(config.init_policy, keys)
-    general = networks.GaussianPolicy(start.config).eval()
-    general.load_state_dict(start.state_dict())
-  acting = policies.PolicyFunction(general, {})
-  phases = [(cycle, task) for cycle in range(settings.num_cycles) for task in tasks]
-  description = {'agent': NAME, 'domain': config.domain, 'tasks': tasks,
-                 'init_policy': policies.sha256(config.init_policy) if start else None,
-                 'settings': {k: list(v) if isinstance(v, tuple) else v
-                              for k, v in dataclasses.asdict(settings).items()}}
-  data = {task: ([], []) for task in tasks}
-  done, wall, labels = 0, 0.0, 0
-  state = run.restore(description)
-  if state is not None:
-    general.load_state_dict(state['general'])
-    done, wall, labels = int(state['phases_done']), state['wall_seconds'], int(state['labels'])
-    data.update({task: ([x.numpy()], [y.numpy()]) for task, (x, y) in state['data'].items()})
-  metadata = dict(training.policy_metadata(config, run), primitives=tasks,
-                  training_log=run.file(LOG + '.csv'))
-  radius = environments.task_facts(config.domain, 'goto').goal_radius
-  started = time.time() - wall
+class Learner(phased.Learner):
+  """pi and every label so far; a phase is one primitive's labelling by the planner, and the
+  cycle's last phase ends with pi's regression onto every label and pi's evaluation alone."""
+  LOG = LOG
 
-  def save(phases_done):
-    stacked = {task: tuple(torch.from_numpy(np.concatenate(part)) for part in data[task])
-               for task in tasks if data[task][0]}
-    checkpointing.save({
-        'run': description, 'general': general.state_dict(), 'phases_done': phases_done,
-        'labels': labels, 'counter': {'steps': labels}, 'updates': phases_done,
-        'wall_seconds': time.time() - started, 'data': stacked},
-                       run.checkpoint_path)
+  def __init__(self, config, run, resources):
+    del resources  # Each phase opens and closes its own environment and planner.
+    super().__init__(config, run)
+    self.settings = settings = overrides.settings(config, BlockAlternateTOConfig())
+    settings.validate()
+    self.tasks = tasks = list(primitives.PRIMITIVE_TASKS)
+    probe = locogen_suite.load(config.domain, tasks[0])
+    spec, action_size = probe.observation_spec(), probe.action_spec().shape[0]
+    probe.close()
+    keys = tuple(spec)  # Proprioception and the command: the egocentric heading.
+    if settings.yaw_invariant:
+      keys = tuple('torso_gravity' if k == 'torso_orientation' else k for k in keys)
+    self.keys = keys
+    self.general = networks.GaussianPolicy(networks.NetworkConfig(
+        obs_keys=keys, obs_dim=networks.observation_size(spec, keys), action_dim=action_size,
+        hidden=tuple(settings.general_hidden), activation='tanh')).eval()
+    self.start = None
+    if config.init_policy:
+      self.start = _start_network(config.init_policy, keys)
+      self.general = networks.GaussianPolicy(self.start.config).eval()
+      self.general.load_state_dict(self.start.state_dict())
+    self.acting = policies.PolicyFunction(self.general, {})
+    self.phases = [(cycle, task) for cycle in range(settings.num_cycles) for task in tasks]
+    self.num_phases = len(self.phases)
+    self.description = {
+        'agent': NAME, 'domain': config.domain, 'tasks': tasks,
+        'init_policy': policies.sha256(config.init_policy) if self.start else None,
+        'settings': {k: list(v) if isinstance(v, tuple) else v
+                     for k, v in dataclasses.asdict(settings).items()}}
+    self.metadata['primitives'] = tasks
+    self.data = {task: ([], []) for task in tasks}
+    self.phases_done, self.labels = 0, 0
+    self.radius = environments.task_facts(config.domain, 'goto').goal_radius
+
+  def restore(self, state):
+    self.general.load_state_dict(state['general'])
+    self.phases_done, self.labels = int(state['phases_done']), int(state['labels'])
+    self.data.update({task: ([x.numpy()], [y.numpy()]) for task, (x, y) in state['data'].items()})
+    return self.phases_done
+
+  def save(self):
+    stacked = {task: tuple(torch.from_numpy(np.concatenate(part)) for part in self.data[task])
+               for task in self.tasks if self.data[task][0]}
+    return {'general': self.general.state_dict(), 'phases_done': self.phases_done,
+            'labels': self.labels, 'counter': {'steps': self.labels},
+            'updates': self.phases_done, 'data': stacked}
+
+  def progress(self):
+    return self.labels, self.num_phases * self.settings.labels_per_task
+
+  def step(self, index, bar, checkpoint):
+    del checkpoint  # A phase resumes from its start.
+    settings, config, data = self.settings, self.config, self.data
+    cycle, task = self.phases[index]
+    prior_cost = settings.prior_cost if cycle else 0.0
+    # Every phase seeds its own episodes and choices, so a resumed run is the uninterrupted
+    # one: nothing random outlives a phase.
+    random = np.random.RandomState([config.seed, index])
+    env = locogen_suite.load(config.domain, task, task_kwargs={'random': random})
+    if settings.labels == 'seeded':
+      prior_cost = 0.0
+      expert = labels_lib.SeededPlanner(env, self.acting.actions, labels_lib.LabelConfig(
+          num_samples=settings.num_samples, noise=settings.noise,
+          temperature=settings.temperature, horizon=settings.horizon), (config.seed, index),
+                                        nthread=config.num_workers)
+    else:
+      expert = planner_lib.mpc_policy(
+          env, num_samples=settings.num_samples, horizon=settings.horizon,
+          noise=settings.noise, method=settings.planner_method,
+          temperature=settings.temperature, replan_every=1, prior_cost=prior_cost,
+          prior=self.acting.actions if prior_cost else None, seed=config.seed + index,
+          proposal=self.acting.actions if cycle and settings.propose else None)
+    costs = []
+    try:
+      inputs, targets = _label(env, expert, self.acting, self.keys, settings, random, costs, bar,
+                               self.labels)
+    finally:
+      expert.close()
+      env.close()
+    self.labels += len(inputs)
+    data[task][0].append(inputs)
+    data[task][1].append(targets)
+    # Every row has every column (a CSV's are its first row's): NaN until the cycle's fit.
+    row = dict({'cycle': cycle, 'task': task, 'steps': self.labels, 'labels': self.labels,
+                'prior_cost': prior_cost, 'planner_real_time_factor': expert.real_time_factor,
+                'label_disagreement': float(np.mean(costs)),
+                'wall_seconds': self.wall_seconds()}, **dict.fromkeys(_FIT_COLUMNS, math.nan))
+    if task == self.tasks[-1]:  # The cycle's last primitive: fit pi to every label so far.
+      row['regression_loss'] = regression.regress(
+          self.general, np.concatenate([x for t in self.tasks for x in data[t][0]]),
+          np.concatenate([y for t in self.tasks for y in data[t][1]]),
+          settings.regression_epochs, settings.regression_batch_size,
+          settings.regression_learning_rate, seed=config.seed + cycle,
+          update_normalizer=self.start is None, clipped=self.start is not None)
+      alone = policies.PolicyFunction(self.general, {})
+      row.update(heading_metrics(alone, config.domain, settings.eval_seconds,
+                                 config.seed + 1000))
+      row.update(goto_metrics(policies.StopAtGoal(alone, self.radius), config.domain,
+                              settings.eval_goto_episodes, config.seed + 1000))
+      row['wall_seconds'] = self.wall_seconds()
+    self.phases_done = index + 1
+    return row
+
+  def save_policy(self, path):
     # pi learned walk-along-command; on goto it must be told where to stop.
-    policies.save_policy(run.policy_path, general, metadata, stop_at_goal=radius)
-
-  bar = (loggers.ProgressBar(len(phases) * settings.labels_per_task, labels)
-         if progress else None)
-  log = run.logger(LOG)
-  try:
-    for index in range(done, len(phases)):
-      cycle, task = phases[index]
-      prior_cost = settings.prior_cost if cycle else 0.0
-      # Every phase seeds its own episodes and choices, so a resumed run is the uninterrupted
-      # one: nothing random outlives a phase.
-      random = np.random.RandomState([config.seed, index])
-      env = locogen_suite.load(config.domain, task, task_kwargs={'random': random})
-      if settings.labels == 'seeded':
-        prior_cost = 0.0
-        expert = labels_lib.SeededPlanner(env, acting.actions, labels_lib.LabelConfig(
-            num_samples=settings.num_samples, noise=settings.noise,
-            temperature=settings.temperature, horizon=settings.horizon), (config.seed, index),
-                                          nthread=config.num_workers)
-      else:
-        expert = planner_lib.mpc_policy(
-            env, num_samples=settings.num_samples, horizon=settings.horizon,
-            noise=settings.noise, method=settings.planner_method,
-            temperature=settings.temperature, replan_every=1, prior_cost=prior_cost,
-            prior=acting.actions if prior_cost else None, seed=config.seed + index,
-            proposal=acting.actions if cycle and settings.propose else None)
-      costs = []
-      try:
-        inputs, targets = _label(env, expert, acting, keys, settings, random, costs, bar,
-                                 labels)
-      finally:
-        expert.close()
-        env.close()
-      labels += len(inputs)
-      data[task][0].append(inputs)
-      data[task][1].append(targets)
-      # Every row has every column (a CSV's are its first row's): NaN until the cycle's fit.
-      row = dict({'cycle': cycle, 'task': task, 'steps': labels, 'labels': labels,
-                  'prior_cost': prior_cost, 'planner_real_time_factor': expert.real_time_factor,
-                  'label_disagreement': float(np.mean(costs)),
-                  'wall_seconds': time.time() - started}, **dict.fromkeys(_FIT_COLUMNS, math.nan))
-      if task == tasks[-1]:  # The cycle's last primitive: fit pi to every label so far.
-        row['regression_loss'] = regression.regress(
-            general, np.concatenate([x for t in tasks for x in data[t][0]]),
-            np.concatenate([y for t in tasks for y in data[t][1]]), settings.regression_epochs,
-            settings.regression_batch_size, settings.regression_learning_rate,
-            seed=config.seed + cycle, update_normalizer=start is None,
-            clipped=start is not None)
-        alone = policies.PolicyFunction(general, {})
-        row.update(heading_metrics(alone, config.domain, settings.eval_seconds,
-                                   config.seed + 1000))
-        row.update(goto_metrics(policies.StopAtGoal(alone, radius), config.domain,
-                                settings.eval_goto_episodes, config.seed + 1000))
-        row['wall_seconds'] = time.time() - started
-      log.write(row)
-      if progress:
-        print(f'\ncycle {cycle} {task}: ' + ', '.join(
-            f'{k} {v:.3g}' for k, v in row.items() if isinstance(v, float)), flush=True)
-      save(index + 1)
-  finally:
-    log.close()
-    if bar is not None:
-      bar.close()
-  return run.policy_path
+    policies.save_policy(path, self.general, self.metadata, stop_at_goal=self.radius)
 
 
 def _start_network(path, keys):
