@@ -20,7 +20,6 @@ and falls against labels and wall time, the curve the method is judged by.
 """
 
 import dataclasses
-import time
 
 import numpy as np
 import torch
@@ -31,10 +30,10 @@ from agents import policies
 from agents.envs import environments
 from agents.envs import observations
 from agents.experiments import overrides
+from agents.experiments import phased
 from agents.experiments import training
 from agents.learners import regression
 from agents.planning import planner as planner_lib
-from agents.utils import loggers
 import locogen_suite
 
 NAME = 'distill'
@@ -91,108 +90,102 @@ def _run_student(policy, domain, task, episodes, seed):
   return successes / max(episodes, 1), falls / max(episodes, 1)
 
 
-def train(config, run, progress=True):
-  settings = overrides.settings(config, DistillConfig())
-  settings.validate()
-  torch.set_num_threads(1)  # The planner's rollout threads get the cores.
-  env = locogen_suite.load(config.domain, config.task,
-                           task_kwargs=dict(config.task_kwargs, random=config.seed))
-  facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
-  spec = dict(env.observation_spec())
-  if settings.previous_action:
-    spec[policies.PREVIOUS_ACTION] = env.action_spec()
-  keys = environments.observation_keys(facts, spec)
-  network = training.network_config(config, spec, env.action_spec().shape[0], keys)
-  student = networks.GaussianPolicy(network).eval()
-  acting = policies.PolicyFunction(student, {})
+class Learner(phased.Learner):
+  """The network and every label so far; a phase is one DAgger iteration: label, regress, and
+  run the network alone."""
+  LOG = LOG
+  mid_phase = True  # Its labels are kept as they come: a kill loses checkpoint_interval s at most.
 
-  def make_expert(iteration):
-    coupled = settings.prior_cost if iteration else 0.0  # Iteration 0's network is untrained.
-    return planner_lib.mpc_policy(env, num_samples=settings.num_samples,
-                                  horizon=settings.horizon, replan_every=1,
-                                  seed=config.seed + iteration, prior_cost=coupled,
-                                  prior=acting.actions if coupled else None)
-  # Like --num_steps elsewhere, `iterations` may grow on --resume: a run can be extended.
-  description = {'task': config.task, 'domain': config.domain, 'agent': NAME,
-                 'network': network.to_dict(),
-                 'settings': dict(dataclasses.asdict(settings), iterations=None)}
-  inputs, targets = [], []
-  iteration = labels = 0
-  wall = 0.0
-  state = run.restore(description)
-  if state is not None:
-    student.load_state_dict(state['policy'])
-    inputs, targets = [state['inputs'].numpy()], [state['targets'].numpy()]
-    iteration, labels, wall = int(state['iteration']), int(state['labels']), state['wall_seconds']
-  random = np.random.RandomState([config.seed, iteration, labels])
-  metadata = dict(training.policy_metadata(config, run), training_log=run.file(LOG + '.csv'))
-  radius = training.stop_radius(config)
-  started = time.time() - wall
+  def __init__(self, config, run, resources):
+    super().__init__(config, run)
+    self.settings = settings = overrides.settings(config, DistillConfig())
+    settings.validate()
+    self.env = locogen_suite.load(config.domain, config.task,
+                                  task_kwargs=dict(config.task_kwargs, random=config.seed))
+    resources.callback(self.env.close)
+    facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
+    spec = dict(self.env.observation_spec())
+    if settings.previous_action:
+      spec[policies.PREVIOUS_ACTION] = self.env.action_spec()
+    self.keys = environments.observation_keys(facts, spec)
+    self.network = training.network_config(config, spec, self.env.action_spec().shape[0],
+                                           self.keys)
+    self.student = networks.GaussianPolicy(self.network).eval()
+    self.acting = policies.PolicyFunction(self.student, {})
+    # Like --num_steps elsewhere, `iterations` may grow on --resume: a run can be extended.
+    self.description = {'task': config.task, 'domain': config.domain, 'agent': NAME,
+                        'network': self.network.to_dict(),
+                        'settings': dict(dataclasses.asdict(settings), iterations=None)}
+    self.num_phases = settings.iterations
+    self.inputs, self.targets = [], []
+    self.iteration = self.labels = 0
+    self.random = np.random.RandomState([config.seed, 0, 0])
+    self.radius = training.stop_radius(config)
 
-  def checkpoint_state():
-    return {'policy': student.state_dict(), 'iteration': iteration, 'labels': labels,
-            'counter': {'steps': labels}, 'updates': iteration,
-            'wall_seconds': time.time() - started,
-            'inputs': torch.from_numpy(np.concatenate(inputs or [np.zeros((0, network.obs_dim),
-                                                                          np.float32)])),
-            'targets': torch.from_numpy(np.concatenate(targets or [np.zeros(
-                (0, network.action_dim), np.float32)]))}
+  def restore(self, state):
+    self.student.load_state_dict(state['policy'])
+    self.inputs, self.targets = [state['inputs'].numpy()], [state['targets'].numpy()]
+    self.iteration, self.labels = int(state['iteration']), int(state['labels'])
+    # Mid-iteration, the planner's choices go on from a stream of their own.
+    self.random = np.random.RandomState([self.config.seed, self.iteration, self.labels])
+    return self.iteration
 
-  checkpointer = run.checkpointer(description, checkpoint_state, config.checkpoint_interval)
-  total = settings.iterations * settings.labels_per_iteration
-  bar = loggers.ProgressBar(total, labels) if progress else None
-  log = run.logger(LOG)
-  zero = np.zeros(network.action_dim)
-  expert = None
-  try:
-    while iteration < settings.iterations:
-      beta = settings.beta ** iteration
-      if expert is not None:
-        expert.close()
-      expert = make_expert(iteration)
-      timestep, previous = env.reset(), zero
-      while labels < (iteration + 1) * settings.labels_per_iteration:
+  def save(self):
+    network = self.network
+    return {'policy': self.student.state_dict(), 'iteration': self.iteration,
+            'labels': self.labels, 'counter': {'steps': self.labels}, 'updates': self.iteration,
+            'inputs': torch.from_numpy(np.concatenate(
+                self.inputs or [np.zeros((0, network.obs_dim), np.float32)])),
+            'targets': torch.from_numpy(np.concatenate(
+                self.targets or [np.zeros((0, network.action_dim), np.float32)]))}
+
+  def progress(self):
+    return self.labels, self.settings.iterations * self.settings.labels_per_iteration
+
+  def step(self, index, bar, checkpoint):
+    settings, config = self.settings, self.config
+    beta = settings.beta ** index
+    coupled = settings.prior_cost if index else 0.0  # Iteration 0's network is untrained.
+    expert = planner_lib.mpc_policy(self.env, num_samples=settings.num_samples,
+                                    horizon=settings.horizon, replan_every=1,
+                                    seed=config.seed + index, prior_cost=coupled,
+                                    prior=self.acting.actions if coupled else None)
+    try:
+      zero = np.zeros(self.network.action_dim)
+      timestep, previous = self.env.reset(), zero
+      while self.labels < (index + 1) * settings.labels_per_iteration:
         if timestep.last():
-          timestep, previous = env.reset(), zero
+          timestep, previous = self.env.reset(), zero
         label = expert(timestep)
         observation = dict(timestep.observation)
         if settings.previous_action:
           observation[policies.PREVIOUS_ACTION] = previous
-        inputs.append(observations.flatten(observation, keys)[None])
-        targets.append(label.astype(np.float32)[None])
-        previous = label if random.uniform() < beta else acting.actions(observation)
-        timestep = env.step(previous)
-        labels += 1
-        if bar is not None and labels % 100 == 0:
-          bar.write({'steps': labels})
-        checkpointer.maybe_save()
-      data_in, data_out = np.concatenate(inputs), np.concatenate(targets)
-      inputs, targets = [data_in], [data_out]
-      loss = regression.regress(student, data_in, data_out, settings.regression_epochs,
+        self.inputs.append(observations.flatten(observation, self.keys)[None])
+        self.targets.append(label.astype(np.float32)[None])
+        previous = label if self.random.uniform() < beta else self.acting.actions(observation)
+        timestep = self.env.step(previous)
+        self.labels += 1
+        if bar is not None and self.labels % 100 == 0:
+          bar.write({'steps': self.labels})
+        checkpoint()
+      data_in, data_out = np.concatenate(self.inputs), np.concatenate(self.targets)
+      self.inputs, self.targets = [data_in], [data_out]
+      loss = regression.regress(self.student, data_in, data_out, settings.regression_epochs,
                                 settings.regression_batch_size,
-                                settings.regression_learning_rate, seed=config.seed + iteration)
-      iteration += 1
-      alone = acting if radius is None else policies.StopAtGoal(acting, radius)
+                                settings.regression_learning_rate, seed=config.seed + index)
+      self.iteration = index + 1
+      alone = self.acting if self.radius is None else policies.StopAtGoal(self.acting,
+                                                                          self.radius)
       if settings.previous_action:
-        alone = policies.PreviousAction(alone, network.action_dim)
+        alone = policies.PreviousAction(alone, self.network.action_dim)
       success, falls = _run_student(alone, config.domain, 'goto', settings.eval_episodes,
                                     seed=config.seed + 1000)
-      row = {'iteration': iteration, 'beta': beta, 'labels': labels,
-             'wall_seconds': time.time() - started, 'regression_loss': loss,
-             'goto_success': success, 'goto_falls': falls,
-             'planner_real_time_factor': expert.real_time_factor}
-      log.write(dict(row, steps=labels))
-      if progress:
-        print('\n' + ', '.join(f'{k} {v:.3g}' for k, v in row.items()), flush=True)
-      checkpointer.maybe_save(force=True)
-      policies.save_policy(run.policy_path, student, metadata, stop_at_goal=radius)
-  finally:
-    checkpointer.maybe_save(force=True)
-    policies.save_policy(run.policy_path, student, metadata, stop_at_goal=radius)
-    log.close()
-    if expert is not None:
+      return {'iteration': self.iteration, 'beta': beta, 'labels': self.labels,
+              'wall_seconds': self.wall_seconds(), 'regression_loss': loss,
+              'goto_success': success, 'goto_falls': falls,
+              'planner_real_time_factor': expert.real_time_factor, 'steps': self.labels}
+    finally:
       expert.close()
-    env.close()
-    if bar is not None:
-      bar.close()
-  return run.policy_path
+
+  def save_policy(self, path):
+    policies.save_policy(path, self.student, self.metadata, stop_at_goal=self.radius)
