@@ -24,7 +24,6 @@ so a kill loses at most one round's labelling, and --resume goes on.
 
 import dataclasses
 import os
-import time
 
 import numpy as np
 import torch
@@ -33,10 +32,9 @@ from agents import networks
 from agents import policies
 from agents.comparison import runner as comparison
 from agents.experiments import overrides
-from agents.experiments import training
+from agents.experiments import phased
 from agents.learners import regression
 from agents.planning import labels as labels_lib
-from agents.utils import loggers
 from agents.utils import repository
 
 NAME = 'distill_seeded'
@@ -91,90 +89,87 @@ def collectors(config, network_config, settings):
   return labels_lib.LocalCollectors(*args, domain=config.domain, nthread=config.num_workers)
 
 
-def _save(run, network, metadata, settings, path=None):
-  policies.save_network_policy(path or run.policy_path, policies.GAUSSIAN, network, dict(
-      metadata, command='goal_velocity', stop_radius=0.0, slow_distance=settings.slow_distance))
+class Learner(phased.Learner):
+  """The network and the window of labels; phase 0 runs the start network alone (the curve's
+  origin), and each later phase is one round: label, regress, run the network alone."""
+  LOG = LOG
 
+  def __init__(self, config, run, resources):
+    super().__init__(config, run)
+    self.settings = settings = overrides.settings(config, DistillSeededConfig())
+    settings.validate()
+    start_path = config.init_policy or os.path.join(config.primitives, START)
+    self.network = _start_network(start_path)
+    self.description = {'task': config.task, 'domain': config.domain, 'agent': NAME,
+                        'network': self.network.config.to_dict(),
+                        'start': policies.sha256(start_path),
+                        'settings': dict(dataclasses.asdict(settings), rounds=None)}
+    self.metadata['init_policy'] = repository.recorded_path(start_path)
+    self.num_phases = settings.rounds + 1
+    self.window, self.round, self.labels, self.planner_seconds = [], 0, 0, 0.0
+    self.pool = collectors(config, self.network.config, settings)
+    resources.callback(self.pool.close)
 
-def _moving(run, config, settings):
-  """The saved network's success and falls on compare's moving-goal protocol."""
-  metrics, _ = comparison.run_row(run.policy_path, 'moving', settings.eval_episodes,
-                                  seed=config.seed + 1000, domain=config.domain)
-  return {'moving_success': metrics['success_rate'], 'moving_falls': metrics['fall_rate']}
+  def restore(self, state):
+    self.network.load_state_dict(state['policy'])
+    self.window = [(x.numpy(), y.numpy()) for x, y in zip(state['inputs'], state['targets'])]
+    self.round, self.labels = int(state['round']), int(state['labels'])
+    self.planner_seconds = float(state['planner_seconds'])
+    return self.round + 1  # The start network's row came first.
 
+  def save(self):
+    return {'policy': self.network.state_dict(), 'round': self.round, 'updates': self.round,
+            'labels': self.labels, 'counter': {'steps': self.labels},
+            'planner_seconds': self.planner_seconds,
+            'inputs': [torch.from_numpy(x) for x, _ in self.window],
+            'targets': [torch.from_numpy(y) for _, y in self.window]}
 
-def train(config, run, progress=True):
-  settings = overrides.settings(config, DistillSeededConfig())
-  settings.validate()
-  torch.set_num_threads(1)
-  start_path = config.init_policy or os.path.join(config.primitives, START)
-  network = _start_network(start_path)
-  description = {'task': config.task, 'domain': config.domain, 'agent': NAME,
-                 'network': network.config.to_dict(), 'start': policies.sha256(start_path),
-                 'settings': dict(dataclasses.asdict(settings), rounds=None)}
-  window, round_number, labels, wall, planner_seconds = [], 0, 0, 0.0, 0.0
-  state = run.restore(description)
-  if state is not None:
-    network.load_state_dict(state['policy'])
-    window = [(x.numpy(), y.numpy()) for x, y in zip(state['inputs'], state['targets'])]
-    round_number, labels = int(state['round']), int(state['labels'])
-    wall = float(state['wall_seconds'])
-    planner_seconds = float(state['planner_seconds'])
-  metadata = dict(training.policy_metadata(config, run), training_log=run.file(LOG + '.csv'),
-                  init_policy=repository.recorded_path(start_path))
-  started = time.time() - wall
+  def progress(self):
+    return self.round, self.settings.rounds
 
-  def checkpoint_state():
-    return {'policy': network.state_dict(), 'round': round_number, 'updates': round_number,
-            'labels': labels, 'counter': {'steps': labels},
-            'wall_seconds': time.time() - started, 'planner_seconds': planner_seconds,
-            'inputs': [torch.from_numpy(x) for x, _ in window],
-            'targets': [torch.from_numpy(y) for _, y in window]}
+  def step(self, index, bar, checkpoint):
+    del bar, checkpoint  # A round resumes from its start; the procedure moves the bar.
+    settings, config = self.settings, self.config
+    if index == 0:  # The start network's row: the curve's origin.
+      if not settings.eval_episodes:
+        return None
+      self.save_policy(self.run.policy_path)
+      return dict(round=0, labels=0, planner_seconds=0.0, wall_seconds=self.wall_seconds(),
+                  **self._moving(self.run.policy_path), steps=0)
+    first = self.round * settings.episodes_per_round
+    batch = self.pool.collect(self.network.state_dict(),
+                              range(first, first + settings.episodes_per_round))
+    self.planner_seconds += batch['planner_seconds']
+    self.labels += batch['steps']
+    self.window = (self.window + [(batch['inputs'], batch['labels'])])[-settings.window:]
+    inputs = np.concatenate([x for x, _ in self.window])
+    targets = np.concatenate([y for _, y in self.window])
+    # The share of the new labels' variance that the network's own actions already explain.
+    before = 1 - (np.square(batch['labels'] - batch['actions']).sum(1).mean() /
+                  batch['labels'].var(0).sum())
+    loss = regression.regress(self.network, inputs, targets, settings.regression_epochs,
+                              settings.regression_batch_size, settings.regression_learning_rate,
+                              seed=config.seed + self.round, update_normalizer=False,
+                              clipped=True)
+    self.round += 1
+    # Every round's network is kept (31 KB each): the curve's points can be evaluated again.
+    kept = self.run.file(f'policy_round{self.round}.pt')
+    self.save_policy(kept)
+    row = {'round': self.round, 'labels': self.labels, 'planner_seconds': self.planner_seconds,
+           'wall_seconds': self.wall_seconds(), 'labelled_falls': batch['falls'],
+           'regression_loss': loss, 'r2_before': before,
+           'r2_fit': 1 - loss / targets.var(0).sum()}
+    if settings.eval_episodes:
+      row.update(self._moving(kept))
+    return dict(row, steps=self.labels)
 
-  checkpointer = run.checkpointer(description, checkpoint_state, config.checkpoint_interval)
-  log = run.logger(LOG)
-  pool = collectors(config, network.config, settings)
-  bar = loggers.ProgressBar(settings.rounds, round_number) if progress else None
-  try:
-    if state is None and settings.eval_episodes:  # The start network's row: the curve's origin.
-      _save(run, network, metadata, settings)
-      log.write(dict(round=0, labels=0, planner_seconds=0.0, wall_seconds=time.time() - started,
-                     **_moving(run, config, settings), steps=0))
-    while round_number < settings.rounds:
-      first = round_number * settings.episodes_per_round
-      batch = pool.collect(network.state_dict(), range(first, first + settings.episodes_per_round))
-      planner_seconds += batch['planner_seconds']
-      labels += batch['steps']
-      window = (window + [(batch['inputs'], batch['labels'])])[-settings.window:]
-      inputs = np.concatenate([x for x, _ in window])
-      targets = np.concatenate([y for _, y in window])
-      # The share of the new labels' variance that the network's own actions already explain.
-      before = 1 - (np.square(batch['labels'] - batch['actions']).sum(1).mean() /
-                    batch['labels'].var(0).sum())
-      loss = regression.regress(network, inputs, targets, settings.regression_epochs,
-                                settings.regression_batch_size,
-                                settings.regression_learning_rate, seed=config.seed + round_number,
-                                update_normalizer=False, clipped=True)
-      round_number += 1
-      _save(run, network, metadata, settings)
-      # Every round's network is kept (31 KB each): the curve's points can be evaluated again.
-      _save(run, network, metadata, settings, run.file(f'policy_round{round_number}.pt'))
-      row = {'round': round_number, 'labels': labels, 'planner_seconds': planner_seconds,
-             'wall_seconds': time.time() - started, 'labelled_falls': batch['falls'],
-             'regression_loss': loss, 'r2_before': before,
-             'r2_fit': 1 - loss / targets.var(0).sum()}
-      if settings.eval_episodes:
-        row.update(_moving(run, config, settings))
-      log.write(dict(row, steps=labels))
-      checkpointer.maybe_save(force=True)
-      if bar is not None:
-        bar.write({'steps': round_number})
-        print('\n' + ', '.join(f'{k} {v:.3g}' for k, v in row.items()), flush=True)
-  finally:
-    checkpointer.maybe_save(force=True)
-    _save(run, network, metadata, settings)
-    pool.close()
-    log.close()
-    if bar is not None:
-      bar.close()
-  return run.policy_path
+  def _moving(self, path):
+    """The network's success and falls on compare's moving-goal protocol."""
+    metrics, _ = comparison.run_row(path, 'moving', self.settings.eval_episodes,
+                                    seed=self.config.seed + 1000, domain=self.config.domain)
+    return {'moving_success': metrics['success_rate'], 'moving_falls': metrics['fall_rate']}
+
+  def save_policy(self, path):
+    policies.save_network_policy(path, policies.GAUSSIAN, self.network, dict(
+        self.metadata, command='goal_velocity', stop_radius=0.0,
+        slow_distance=self.settings.slow_distance))
