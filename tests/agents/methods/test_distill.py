@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import agents
 from agents.utils import checkpointing
@@ -49,3 +50,39 @@ def test_distill_labels_regresses_and_resumes_with_its_dataset(tmp_path):
   action = policy(env.reset())
   assert action.shape == (8,) and np.all(np.isfinite(action))
   assert json.loads(json.dumps(policy.metadata))['agent'] == 'distill'
+
+
+def test_distill_killed_mid_iteration_keeps_its_labels_and_goes_on_from_them(tmp_path,
+                                                                             monkeypatch, capsys):
+  from agents import experiments  # pylint: disable=g-import-not-at-top
+  from agents.planning import planner  # pylint: disable=g-import-not-at-top
+
+  def config(resume=False):
+    return experiments.TrainConfig(
+        task='goto', agent='distill', workdir=str(tmp_path / 'run'), resume=resume,
+        eval_episodes=0, hidden=(16, 16), learner_overrides={
+            'iterations': 2, 'labels_per_iteration': 40, 'num_samples': 8, 'horizon': 0.3,
+            'eval_episodes': 1, 'regression_epochs': 2})
+  # Interrupted (as by Ctrl-C) at the 50th label: the tenth of the second iteration.
+  plan = planner.MPCPolicy.__call__
+  calls = []
+
+  def interrupted(self, time_step):
+    calls.append(1)
+    if len(calls) == 50:
+      raise KeyboardInterrupt
+    return plan(self, time_step)
+  monkeypatch.setattr(planner.MPCPolicy, '__call__', interrupted)
+  with pytest.raises(KeyboardInterrupt):
+    experiments.train(config(), progress=False)
+  monkeypatch.setattr(planner.MPCPolicy, '__call__', plan)
+  # Saved as it stopped: the first iteration done, and the second's first nine labels.
+  state = checkpointing.load(str(tmp_path / 'run' / 'checkpoint.pt'))
+  assert (state['iteration'], state['labels'], state['inputs'].shape[0]) == (1, 49, 49)
+  assert os.path.isfile(tmp_path / 'run' / 'policy.pt')
+  capsys.readouterr()
+  experiments.train(config(resume=True), progress=False)
+  assert 'resumed at step 49 (update 1)' in capsys.readouterr().out
+  state = checkpointing.load(str(tmp_path / 'run' / 'checkpoint.pt'))
+  assert (state['iteration'], state['labels'], state['inputs'].shape[0]) == (2, 80, 80)
+  assert [int(row.split(',')[0]) for row in _rows(tmp_path / 'run')] == [1, 2]

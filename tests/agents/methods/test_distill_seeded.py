@@ -12,6 +12,7 @@ import agents
 from agents import experiments
 from agents import policies
 from agents.methods import distill_seeded
+from agents.planning import labels
 from agents.utils import checkpointing
 import locogen_suite
 from tests import helpers
@@ -70,6 +71,39 @@ def test_rounds_label_fit_and_resume_from_the_walker(tmp_path, capsys):
   assert policy.metadata['agent'] == 'distill_seeded'
   # Named relative to the repository, as the committed policy files are.
   assert policy.metadata['init_policy'] == os.path.join('agents', 'pretrained', 'walk_takeover.pt')
+
+
+def test_a_run_killed_between_rounds_resumes_as_the_uninterrupted_one(tmp_path, monkeypatch,
+                                                                      capsys):
+  whole = str(tmp_path / 'whole')
+  experiments.train(_config(whole, rounds=2), progress=False)
+  # Interrupted (as by Ctrl-C) as the second round's labelling starts; then resumed.
+  cut = str(tmp_path / 'cut')
+  collect = labels.Collector.collect
+  calls = []
+
+  def interrupted(self, *args):
+    calls.append(1)
+    if len(calls) == 2:
+      raise KeyboardInterrupt
+    return collect(self, *args)
+  monkeypatch.setattr(labels.Collector, 'collect', interrupted)
+  with pytest.raises(KeyboardInterrupt):
+    experiments.train(_config(cut, rounds=2), progress=False)
+  monkeypatch.setattr(labels.Collector, 'collect', collect)
+  assert checkpointing.load(os.path.join(cut, 'checkpoint.pt'))['round'] == 1
+  capsys.readouterr()
+  experiments.train(_config(cut, resume=True, rounds=2), progress=False)
+  assert 'resumed at step 16 (update 1)' in capsys.readouterr().out
+
+  a = checkpointing.load(os.path.join(whole, 'checkpoint.pt'))
+  b = checkpointing.load(os.path.join(cut, 'checkpoint.pt'))
+  for key in ('policy', 'round', 'labels', 'inputs', 'targets'):
+    assert checkpointing.content_hash(a[key]) == checkpointing.content_hash(b[key]), key
+  # Wall and planner times differ from run to run; everything else must not.
+  timed = ('wall_seconds', 'planner_seconds')
+  assert ([{k: v for k, v in row.items() if k not in timed} for row in _table(whole)] ==
+          [{k: v for k, v in row.items() if k not in timed} for row in _table(cut)])
 
 
 def test_a_start_without_one_network_is_refused(tmp_path):
