@@ -15,8 +15,8 @@ A method is one module in `agents/methods/` (or anywhere on the path) with:
                 checkpoints, the policy file); or, for a method with a procedure of its own,
   train(config, run, progress) -> the path of the policy file it wrote;
 and optionally FINE_TUNES = True where its runs can start from --init_policy, OVERLAPS = True
-where its learner can update while its actor collects (--overlap), RAY = True where its own
-train runs on Ray actors with --actors=ray (a builder's environments always can), and
+where its learner can update while its actor collects (--overlap), RAY = True where its
+phased Learner runs on Ray actors with --actors=ray (a builder's environments always can), and
   RECIPES       {name: TrainConfig fields, with 'learner' for learner overrides}: named
                 recipes, chosen with --recipe=NAME (TrainConfig.recipe).
 A policy-file kind of a method's own is not declared here: it is registered beside its loader

@@ -3,6 +3,8 @@
   config         TrainConfig, and the method's recipe and preset resolved into it
   runner         train: the method, its run directory, the evaluation in eval.json
   training       what the learning methods' runs share: environments, the loop, checkpoints
+  phased         the phased methods' one procedure: restore, progress, logs, a checkpoint and
+                 the policy file after each phase, closing
   run_directory  a run's folder: lock, checkpoint, resume checks, logs, overrides
 """
 

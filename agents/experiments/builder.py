@@ -4,8 +4,9 @@ A learning method declares `builder(config) -> Builder`: its learner and adder, 
 environments where they are not the run's own task, and its policy file. `training.train` puts
 the parts together the same way for every such method: the batched environments, the network
 of the task's observations, the learner, the loop with its checkpoints and logs, the policy
-file. A method with a procedure of its own (block_alternate's cycles, distill's planner labels,
-steer, which learns nothing) declares `train(config, run, progress)` instead.
+file. A phased method (block_alternate's cycles, distill's planner labels) declares a
+`phased.Learner` instead, which `phased.train` runs; steer, which learns nothing, declares
+`train(config, run, progress)`.
 """
 
 import dataclasses

@@ -43,7 +43,6 @@ from agents.envs import environments
 from agents.envs import observations
 from agents.experiments import overrides
 from agents.experiments import phased
-from agents.experiments import training
 from agents.learners import regression
 from agents.planning import labels as labels_lib
 from agents.planning import planner as planner_lib
