@@ -14,6 +14,7 @@ resumed at any point (`mid_phase`: distill's labels) is also checkpointed every
 
 import abc
 import contextlib
+import numbers
 import time
 from typing import Callable, Optional, Tuple
 
@@ -81,7 +82,12 @@ class Learner(abc.ABC):
 
 
 def _line(row):
-  return ', '.join(f'{k} {v:.3g}' if isinstance(v, float) else f'{k} {v}' for k, v in row.items())
+  """A log row as one line: its fractions to 3 digits (numpy's too), the rest as they are."""
+  return ', '.join(f'{k} {v:.3g}' if _fraction(v) else f'{k} {v}' for k, v in row.items())
+
+
+def _fraction(value):
+  return isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral)
 
 
 def train(config, run, make_learner, progress=True):
@@ -104,7 +110,8 @@ def train(config, run, make_learner, progress=True):
 
     bar = None
     if progress:
-      bar = loggers.ProgressBar(*reversed(learner.progress()))
+      steps, total = learner.progress()
+      bar = loggers.ProgressBar(total, steps)
       resources.callback(bar.close)
     log = run.logger(learner.LOG)  # After `restore`: it drops the rows past the checkpoint.
     resources.callback(log.close)
