@@ -14,22 +14,19 @@ command, so a joystick policy walks the walk tasks unchanged.
 """
 
 import collections
-import collections.abc
-import functools
-import importlib.resources
 import math
 
 from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import containers
-from dm_control.utils import xml_tools
-from lxml import etree
 import mujoco as mj
 import numpy as np
 
+from locogen_suite import ant_model
 from locogen_suite import rewards
 from locogen_suite import start_states as start_state_pools
+from locogen_suite import task_arguments as arguments
 from locogen_suite.frames import rollout_orientation, rollout_upright, to_yaw_frame
 
 _CONTROL_TIMESTEP = 0.05  # As in the original study; the model's timestep is 0.01 s.
@@ -95,102 +92,20 @@ _TURNS = (np.pi / 2, np.pi, -np.pi / 2)
 HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': np.pi, 'walk_pos_y': np.pi / 2,
             'walk_neg_y': -np.pi / 2}
 
-# The models, in the resource package locogen_suite.models (the xml/ folder): the robot, the arena
-# it is put into, and the folder of assets that both include.
-_MODELS = 'locogen_suite.models'
-_ROBOT_FILE = 'ant.xml'
-_ARENA_FILE = 'locogen_arena.xml'
-_ASSET_FOLDER = 'common'
-_GENERATED_HEADER = b"""<!--
-  locogen_ant: the model of the locogen_suite domain of that name, written out for loading by
-  path. Do not edit: it is generated from ant.xml (the robot) and locogen_arena.xml (floor, light,
-  cameras, goal) by locogen_suite.locogen_ant.get_model_and_assets(), which the tasks build their
-  model with. Edit those, then rewrite this file with the command in
-  tests/locogen_suite/test_model_files.py, which checks that it is up to date.
--->
-"""
 
 SUITE = containers.TaggedTasks()
 
-
-def _model_file(*path):
-  return importlib.resources.files(_MODELS).joinpath(*path).read_bytes()
-
-
-def get_model_and_assets(goal=True):
-  """Returns the model XML string and the dict of assets.
-
-  The model is assembled from the robot (xml/ant.xml) and the arena (xml/locogen_arena.xml): the
-  robot's root body takes the place of the arena's `robot` body, with that body's position and
-  cameras, and gains a free joint. The robot's defaults, actuators and sensors
-  join the arena's, in the order the suite's model has always had, and its compiler settings
-  (angles in radians) apply to both, so the result is the same model as before the robot had a
-  file of its own. xml/locogen_ant.xml is this model written out.
-
-  Args:
-    goal: Whether to keep the goal marker. Walk tasks drop it, so that it neither shows nor costs.
-  """
-  parser = etree.XMLParser(remove_blank_text=True)
-  arena = etree.XML(_model_file(_ARENA_FILE), parser)
-  robot = etree.XML(_model_file(_ROBOT_FILE), parser)
-  arena.set('model', 'locogen_ant')
-  worldbody = arena.find('worldbody')
-  included = {element.get('file') for element in arena.iterfind('include')}
-  for section in list(robot):  # A copy: the loop moves elements out of `robot`.
-    if not isinstance(section.tag, str):  # A comment.
-      continue
-    if section.tag == 'include':
-      if section.get('file') not in included:
-        worldbody.addprevious(section)
-    elif section.tag == 'compiler':  # How the robot's numbers read: first, before any use.
-      arena.insert(0, section)
-    elif section.tag == 'default':
-      worldbody.addprevious(section)
-    elif section.tag == 'worldbody':
-      (root_body,) = section.iterfind('body')
-      # The arena places the robot; the robot names its root body (and may give it a class).
-      mount = xml_tools.find_element(arena, 'body', 'robot')
-      placement = {key: value for key, value in mount.attrib.items() if key != 'name'}
-      mount.attrib.clear()
-      mount.attrib.update(root_body.attrib)
-      mount.attrib.update(placement)
-      # The suite lets the whole robot move (qpos[:7], qvel[:6]), as an arena that attaches a
-      # dm_control walker gives it a free joint.
-      mount.insert(0, etree.Element('freejoint', name='root'))
-      mount.extend(list(root_body))
-    else:
-      arena.append(section)
-  if not goal:
-    goal_body = xml_tools.find_element(arena, 'body', 'goal')
-    goal_body.getparent().remove(goal_body)
-  return _GENERATED_HEADER + etree.tostring(arena, pretty_print=True), model_assets()
-
-
-def model_assets():
-  """Returns the assets the models include (`./common/*.xml`), keyed as the includes name them."""
-  common = importlib.resources.files(_MODELS).joinpath(_ASSET_FOLDER)
-  return {f'./{_ASSET_FOLDER}/{entry.name}': entry.read_bytes()
-          for entry in sorted(common.iterdir(), key=lambda entry: entry.name)
-          if entry.name.endswith('.xml')}
-
-
-@functools.lru_cache(maxsize=4)
-def _compiled(xml, assets):
-  """The model of `xml` with `assets` ((name, bytes) pairs); keyed by their contents."""
-  return mujoco.wrapper.MjModel.from_xml_string(xml, dict(assets))
+# The model, as dm_control's suite domains give theirs (xml/locogen_ant.xml is it written out).
+get_model_and_assets = ant_model.get_model_and_assets
+model_assets = ant_model.model_assets
 
 
 def _environment(task, goal, time_limit, environment_kwargs):
-  # NaN would never end an episode, and 0 or less would end it after one step.
-  if np.ndim(time_limit) != 0 or np.asarray(time_limit).dtype.kind not in 'iuf':
-    raise ValueError(f'time_limit must be a number of seconds (inf: no limit), got '
-                     f'{time_limit!r}.')
-  if not time_limit > 0:
-    raise ValueError(f'time_limit must be positive (inf: no limit), got {time_limit!r}.')
+  arguments.check_time_limit(time_limit)
   xml, assets = get_model_and_assets(goal=goal)
   # Each environment gets its own copy of a model compiled once per process: a batch of 256
   # environments is made in a fraction of a second instead of 40 compilations' worth.
-  physics = Physics.from_model(_compiled(xml, tuple(sorted(assets.items()))).copy())
+  physics = Physics.from_model(ant_model.compiled(xml, tuple(sorted(assets.items()))).copy())
   return control.Environment(physics, task, time_limit=time_limit,
                              control_timestep=_CONTROL_TIMESTEP,
                              **(environment_kwargs or {}))
@@ -408,16 +323,9 @@ _upright = rewards.make_tolerance(bounds=(_UPRIGHT_COS, float('inf')), margin=1 
                                   sigmoid='linear', value_at_margin=0)
 
 
-def _upright_reward(physics):
-  return _upright(float(physics.torso_upright()))
-
-
-def _check_finite(name, value):
-  # A string or a complex number would otherwise fail inside numpy, naming nothing.
-  if np.asarray(value).dtype.kind not in 'iuf':
-    raise ValueError(f'{name} must be a real number or numbers, got {value!r}.')
-  if not np.all(np.isfinite(value)):
-    raise ValueError(f'{name} must be finite, got {value!r}.')
+def _along(vx, vy, cos, sin):
+  """The velocity (vx, vy) along the unit vector (cos, sin) and across it (left positive)."""
+  return vx * cos + vy * sin, vy * cos - vx * sin
 
 
 class _AntTask(base.Task):
@@ -426,12 +334,21 @@ class _AntTask(base.Task):
   `COMMAND` says what the `command` observation holds: 'heading' (the unit vector of a heading)
   or 'goal' (the vector to the goal). Agents read it, and `fixed_heading` and `goal_radius`,
   instead of keeping their own copies of these facts.
+
+  A task's reward, command velocity and command are written once, as `reward`,
+  `along_command` and `command_vector`: functions of the torso's world velocity (vx, vy), its
+  uprightness and the task's inputs (the heading, the vector to the goal, the commanded
+  velocity), which are floats for one state and arrays for a batch. `get_reward`, `command` and
+  `command_velocity` call them on a physics' state; the `rollout_*` methods on batches of states
+  (qpos, qvel with leading batch axes, and each state's goal or command), such as a planner's
+  rollouts or a MuJoCo batch of environments.
   """
 
   COMMAND = None
   fixed_heading = None  # The world heading of a task that walks along one, else None.
   goal_radius = None  # The success radius of a task with a goal, else None.
   changes_command = False  # Whether after_step may change the command mid-episode.
+  _fall_cost = 0.0
 
   def initialize_episode(self, physics):
     """Starts upright above the origin at a random yaw, with every joint at a random angle."""
@@ -474,9 +391,6 @@ class _AntTask(base.Task):
     obs['command'] = self.command(physics)
     return obs
 
-  def command(self, physics):
-    raise NotImplementedError
-
   def rollout_observation(self, qpos, qvel, goal=None, command=None):
     """`get_observation` for batches of states, such as a planner's rollouts.
 
@@ -506,21 +420,86 @@ class _AntTask(base.Task):
     obs['command'] = self.rollout_command(qpos, orientation, goal, command)
     return obs
 
-  def rollout_command(self, qpos, orientation, goal, command=None):
+  # The task's inputs: the arguments of `reward`, `along_command` and `command_vector` after the
+  # torso's. The walk and joystick tasks' are functions of their world command, which the task
+  # keeps for one state and a batch gives per state.
+
+  def _inputs(self, physics):
+    """This episode's inputs, in the physics' state: floats."""
+    del physics
+    return self._own_inputs
+
+  def _rollout_inputs(self, qpos, goal, command):
+    """The inputs of states of `qpos` [..., nq], with their goals or commands (see
+    `rollout_observation`)."""
+    del qpos, goal
+    command = np.asarray(self.world_command() if command is None else command, np.float64)
+    return self._command_inputs(command[..., 0], command[..., 1])
+
+  def _set_world_command(self, x, y):
+    self._own_inputs = self._command_inputs(x, y)
+
+  def _command_inputs(self, x, y):
+    """The inputs of the world command (x, y): floats or arrays."""
     raise NotImplementedError
 
-  def world_command(self):
-    """This episode's command as the rollout twins' `command` takes it (None: the goal's)."""
-    return None
+  def reward(self, vx, vy, upright, *inputs):
+    """The reward of states whose torso moves at (vx, vy) (world frame, m/s) with `upright`
+    (the world z-component of its z-axis), given the task's inputs: floats or arrays."""
+    raise NotImplementedError
+
+  def along_command(self, vx, vy, *inputs):
+    """The torso's horizontal speed along the command and across it (m/s), as `reward`'s."""
+    raise NotImplementedError
+
+  def command_vector(self, *inputs):
+    """The world-plane vector (x, y) that the `command` observation turns into the yaw frame."""
+    raise NotImplementedError
+
+  def get_reward(self, physics):
+    vx, vy = physics.horizontal_velocity()
+    return self.reward(vx, vy, float(physics.torso_upright()), *self._inputs(physics))
+
+  def rollout_reward(self, qpos, qvel, sensordata=None, goal=None, command=None):
+    """`get_reward` for batches of states, such as a planner's rollouts.
+
+    Args:
+      qpos, qvel, goal, command: as `rollout_observation`'s.
+      sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
+
+    Returns:
+      [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
+    """
+    del sensordata
+    return self.reward(qvel[..., 0], qvel[..., 1], rollout_upright(qpos),
+                       *self._rollout_inputs(qpos, goal, command))
 
   def command_velocity(self, physics):
     """Returns the torso's horizontal speed along the command and across it (m/s)."""
-    raise NotImplementedError
+    vx, vy = physics.horizontal_velocity()
+    return self.along_command(vx, vy, *self._inputs(physics))
 
   def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
     """`command_velocity` for batches of states (arguments as `rollout_observation`'s): two
     [...] arrays, along the command and across it."""
-    raise NotImplementedError
+    return self.along_command(qvel[..., 0], qvel[..., 1],
+                              *self._rollout_inputs(qpos, goal, command))
+
+  def command(self, physics):
+    return physics.egocentric(self.command_vector(*self._inputs(physics)))
+
+  def rollout_command(self, qpos, orientation, goal, command=None):
+    vector = np.stack(np.broadcast_arrays(
+        *self.command_vector(*self._rollout_inputs(qpos, goal, command))), -1)
+    return to_yaw_frame(orientation, np.broadcast_to(vector, orientation.shape[:-1] + (2,)))
+
+  def world_command(self):
+    """This episode's command as the `rollout_*` methods' `command` takes it (None: the goal's)."""
+    return None
+
+  def _fallen(self, upright, reward):
+    """-fall_cost where the torso has tipped past horizontal, else `reward`."""
+    return rewards.functions(upright).where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
 
 
 def load_start_states(source):
@@ -579,34 +558,14 @@ class Walk(_AntTask):
     Raises:
       ValueError: For an argument out of its range.
     """
-    if (np.ndim(change_interval) != 0 or np.asarray(change_interval).dtype.kind not in 'iuf' or
-        not change_interval > 0):
-      raise ValueError(f'change_interval must be a positive number of seconds (inf: no '
-                       f'changes), got {change_interval!r}.')
-    if heading is not None and math.isfinite(change_interval):
-      raise ValueError('change_interval is for the walk task, whose heading is drawn: a task '
-                       f'with the fixed heading {heading!r} keeps it.')
-    _check_finite('drift_margin', drift_margin)
-    if np.ndim(drift_margin) != 0 or not drift_margin > 0:
-      raise ValueError(f'drift_margin must be a positive speed in m/s, got {drift_margin!r}.')
+    arguments.check_walk(heading, target_speed, start_probability, fall_cost, change_interval,
+                         drift_margin)
     # Per control step: the chance that the heading turns (0 draws nothing at all).
     self._change_chance = _CONTROL_TIMESTEP / float(change_interval)
-    _check_finite('fall_cost', fall_cost)
-    if np.ndim(fall_cost) != 0 or fall_cost < 0:
-      raise ValueError(f'fall_cost must be >= 0, got {fall_cost!r}.')
     self._fall_cost = float(fall_cost)
-    _check_finite('start_probability', start_probability)
-    if np.ndim(start_probability) != 0 or not 0 <= start_probability <= 1:
-      raise ValueError(f'start_probability must be a number in [0, 1], got '
-                       f'{start_probability!r}.')
     self._start_states = None if start_states is None else load_start_states(start_states)
     self._start_probability = float(start_probability)
     self.start_index = None
-    if heading is not None:
-      _check_finite('heading', heading)
-    _check_finite('target_speed', target_speed)
-    if target_speed <= 0:
-      raise ValueError(f'target_speed must be positive, got {target_speed!r}.')
     self._fixed_heading = heading
     self._target_speed = float(target_speed)
     self._move = rewards.make_tolerance(bounds=(self._target_speed, float('inf')),
@@ -630,6 +589,7 @@ class Walk(_AntTask):
   def _set_heading(self, heading):
     self.heading = float(heading)
     self._cos, self._sin = math.cos(self.heading), math.sin(self.heading)
+    self._set_world_command(self._cos, self._sin)
 
   def initialize_episode(self, physics):
     """Draws the heading (unless fixed), then starts from the pool or from rest."""
@@ -653,63 +613,26 @@ class Walk(_AntTask):
       turn = _TURNS[self.random.randint(len(_TURNS))]
       self._set_heading(math.remainder(self.heading + turn, 2 * math.pi))
 
-  def command(self, physics):
-    """The unit vector of the heading, in the torso's yaw frame."""
-    return physics.egocentric((self._cos, self._sin))
-
   def world_command(self):
     """The heading's unit vector (cos, sin) in the world frame."""
     return np.array([self._cos, self._sin])
 
-  def _rollout_heading(self, command):
-    if command is None:
-      return self._cos, self._sin
-    command = np.asarray(command, np.float64)
-    return command[..., 0], command[..., 1]
+  def _command_inputs(self, cos, sin):
+    return cos, sin
 
-  def rollout_command(self, qpos, orientation, goal, command=None):
-    del qpos, goal
-    vector = (self._cos, self._sin) if command is None else command
-    return to_yaw_frame(orientation, np.broadcast_to(vector, orientation.shape[:-1] + (2,)))
+  def command_vector(self, cos, sin):
+    """The unit vector of the heading (in the torso's yaw frame, as the observation)."""
+    return cos, sin
 
-  def command_velocity(self, physics):
-    return physics.velocity_along(self._cos, self._sin)
+  def along_command(self, vx, vy, cos, sin):
+    return _along(vx, vy, cos, sin)
 
-  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
-    del qpos, goal
-    cos, sin = self._rollout_heading(command)
-    vx, vy = qvel[..., 0], qvel[..., 1]
-    return vx * cos + vy * sin, vy * cos - vx * sin
-
-  def get_reward(self, physics):
-    if self._fall_cost and physics.has_fallen():
-      return -self._fall_cost
-    forward, sideways = physics.velocity_along(self._cos, self._sin)
+  def reward(self, vx, vy, upright, cos, sin):
+    """The reward (see the class) of walking at (vx, vy) along the heading (cos, sin)."""
+    forward, sideways = _along(vx, vy, cos, sin)
     move, straight = self._move(forward), self._straight(sideways)
-    return _upright_reward(physics) * (1 + 4 * move * straight) / 5
-
-  def rollout_reward(self, qpos, qvel, sensordata, goal=None, command=None):
-    """`get_reward` for batches of states, such as a planner's rollouts.
-
-    Args:
-      qpos: [..., nq] joint positions; the torso's pose is the free joint's (its first 7).
-      qvel: [..., nv] joint velocities, with the same leading dimensions.
-      sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
-      goal: Unused: walk tasks have none.
-      command: [..., 2] each state's heading as `world_command()` gives it, for states of
-        several episodes; None: this episode's.
-
-    Returns:
-      [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
-    """
-    del sensordata, goal
-    forward, sideways = self.rollout_command_velocity(qpos, qvel, command=command)
-    move, straight = self._move.batch(forward), self._straight.batch(sideways)
-    upright = rollout_upright(qpos)
-    reward = _upright.batch(upright) * (1 + 4 * move * straight) / 5
-    if self._fall_cost:
-      reward = np.where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
-    return reward
+    reward = _upright(upright) * (1 + 4 * move * straight) / 5
+    return self._fallen(upright, reward) if self._fall_cost else reward
 
 
 class Goto(_AntTask):
@@ -735,21 +658,8 @@ class Goto(_AntTask):
       goal_radius: Success radius in metres.
       random: Optional seed or `numpy.random.RandomState`.
     """
-    if goal is not None:
-      _check_finite('goal', goal)
-      goal = np.asarray(goal, dtype=np.float64)
-      if goal.shape != (2,):
-        raise ValueError(f'goal must be (x, y), got shape {goal.shape}.')
-    _check_finite('goal_distance', goal_distance)
-    if np.shape(goal_distance) != (2,):
-      raise ValueError(f'goal_distance must be (min, max), got {goal_distance!r}.')
+    self._fixed_goal = arguments.check_goto(goal, goal_distance, goal_radius)
     low, high = goal_distance
-    if not 0 <= low <= high:
-      raise ValueError(f'goal_distance must satisfy 0 <= min <= max, got {goal_distance!r}.')
-    _check_finite('goal_radius', goal_radius)
-    if goal_radius <= 0:
-      raise ValueError(f'goal_radius must be positive, got {goal_radius!r}.')
-    self._fixed_goal = goal
     self._goal_distance = (float(low), float(high))
     self._goal_radius = radius = float(goal_radius)
     self._proximity = rewards.make_tolerance(bounds=(0, radius), margin=_PROXIMITY_MARGIN,
@@ -779,75 +689,45 @@ class Goto(_AntTask):
   def goal_radius(self):
     return self._goal_radius
 
-  def command(self, physics):
-    """The vector from the torso to the goal, in the torso's yaw frame."""
-    return physics.egocentric(physics.goal_vector())
+  # The inputs are the vector (gx, gy) from the torso to the goal, in the world frame: the goal
+  # is the command.
 
-  def rollout_command(self, qpos, orientation, goal, command=None):
-    del command  # The goal is the command.
-    if goal is None:
-      raise ValueError('Goto observations need the goal.')
-    return to_yaw_frame(orientation, np.asarray(goal, np.float64) - qpos[..., :2])
+  def _inputs(self, physics):
+    return physics.goal_vector()
 
-  def command_velocity(self, physics):
-    """Speed towards the goal, and across that direction."""
-    x, y = physics.goal_vector()
-    distance = math.hypot(x, y) or 1.0
-    return physics.velocity_along(x / distance, y / distance)
-
-  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
+  def _rollout_inputs(self, qpos, goal, command):
     del command
     if goal is None:
       raise ValueError('Goto needs the goal.')
     goal = np.asarray(goal, np.float64)
-    x, y = goal[..., 0] - qpos[..., 0], goal[..., 1] - qpos[..., 1]
-    distance = np.hypot(x, y)
-    distance = np.where(distance > 0, distance, 1.0)
-    cos, sin = x / distance, y / distance
-    vx, vy = qvel[..., 0], qvel[..., 1]
-    return vx * cos + vy * sin, vy * cos - vx * sin
+    # A free body's world position is its joint's position.
+    return goal[..., 0] - qpos[..., 0], goal[..., 1] - qpos[..., 1]
+
+  def command_vector(self, gx, gy):
+    """The vector from the torso to the goal (in the torso's yaw frame, as the observation)."""
+    return gx, gy
+
+  def along_command(self, vx, vy, gx, gy):
+    """Speed towards the goal, and across that direction."""
+    xp = rewards.functions(vx)
+    distance = xp.hypot(gx, gy)
+    distance = xp.where(distance > 0, distance, 1.0)
+    return _along(vx, vy, gx / distance, gy / distance)
 
   def success(self, physics):
     """Whether the torso is within the goal radius (success when true at the episode's end)."""
     return physics.goal_distance() <= self._goal_radius
 
-  def get_reward(self, physics):
-    gx, gy = physics.goal_vector()
-    distance = math.hypot(gx, gy)
-    vx, vy = physics.horizontal_velocity()
-    towards = (vx * gx + vy * gy) / max(distance, 1e-6)
+  def reward(self, vx, vy, upright, gx, gy):
+    """The reward (see the class) of moving at (vx, vy) with the goal at (gx, gy) from the
+    torso."""
+    xp = rewards.functions(vx)
+    distance = xp.hypot(gx, gy)
+    towards = (vx * gx + vy * gy) / xp.maximum(distance, 1e-6)
     arrived = self._arrived(distance)
-    shaped = (self._proximity(distance) + arrived * self._still(math.hypot(vx, vy)) +
+    shaped = (self._proximity(distance) + arrived * self._still(xp.hypot(vx, vy)) +
               (1 - arrived) * self._approach(towards))
-    return _upright_reward(physics) * shaped / 2
-
-  def rollout_reward(self, qpos, qvel, sensordata, goal, command=None):
-    """`get_reward` for batches of states, such as a planner's rollouts.
-
-    Args:
-      qpos: [..., nq] joint positions; the torso's pose is the free joint's (its first 7).
-      qvel: [..., nv] joint velocities, with the same leading dimensions.
-      sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
-      goal: [..., 2] goal (x, y), broadcast against the states. It is an argument because
-        rollouts do not carry the mocap goal (mujoco's full physics state leaves it out).
-      command: Unused: the goal is the command.
-
-    Returns:
-      [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
-    """
-    del sensordata, command
-    if goal is None:
-      raise ValueError('Goto rewards need the goal.')
-    goal = np.asarray(goal, np.float64)
-    # A free body's world position is its joint's position.
-    gx, gy = goal[..., 0] - qpos[..., 0], goal[..., 1] - qpos[..., 1]
-    distance = np.hypot(gx, gy)
-    vx, vy = qvel[..., 0], qvel[..., 1]
-    towards = (vx * gx + vy * gy) / np.maximum(distance, 1e-6)
-    arrived = self._arrived.batch(distance)
-    shaped = (self._proximity.batch(distance) + arrived * self._still.batch(np.hypot(vx, vy)) +
-              (1 - arrived) * self._approach.batch(towards))
-    return _upright.batch(rollout_upright(qpos)) * shaped / 2
+    return _upright(upright) * shaped / 2
 
 
 class Joystick(_AntTask):
@@ -903,25 +783,17 @@ class Joystick(_AntTask):
       still_margin: The horizontal speed (m/s) at which a standing command's track term has
         fallen to 0.1.
     """
-    if np.ndim(top_speed) != 0 or np.asarray(top_speed).dtype.kind not in 'iuf' or not (
-        top_speed > 0):
-      raise ValueError(f'top_speed must be a positive number, got {top_speed!r}.')
-    _check_finite('fall_cost', fall_cost)
-    if np.ndim(fall_cost) != 0 or fall_cost < 0:
-      raise ValueError(f'fall_cost must be >= 0, got {fall_cost!r}.')
-    if np.ndim(still_margin) != 0 or np.asarray(still_margin).dtype.kind not in 'iuf' or not (
-        0 < still_margin < float('inf')):
-      raise ValueError(f'still_margin must be a positive speed, got {still_margin!r}.')
+    arguments.check_joystick(top_speed, fall_cost, still_margin)
     self._top_speed = float(top_speed)
     self._fall_cost = float(fall_cost)
     # The track term of a standing command: a gaussian of the horizontal speed.
-    self._still_kernel = rewards.make_tolerance(margin=float(still_margin), value_at_margin=0.1,
-                                                sigmoid='gaussian')
+    self._still = rewards.make_tolerance(margin=float(still_margin), value_at_margin=0.1,
+                                         sigmoid='gaussian')
     self._arguments = dict(change_interval=change_interval, stand_probability=stand_probability,
                            full_speed_probability=full_speed_probability, push_speed=push_speed,
                            push_interval=push_interval)
     self._configure(**self._arguments)
-    self._stages = _curriculum_stages(curriculum)
+    self._stages = arguments.curriculum_stages(curriculum, CURRICULA, _STAGE_ARGUMENTS)
     for index in range(len(self._stages)):  # Every stage is checked now, not when it comes.
       self.set_stage(index)
     self.set_stage(0)
@@ -931,20 +803,8 @@ class Joystick(_AntTask):
   def _configure(self, change_interval, stand_probability, full_speed_probability, push_speed,
                  push_interval):
     """Checks and sets the command distribution and the pushes."""
-    for name, value in (('change_interval', change_interval), ('push_interval', push_interval)):
-      if np.ndim(value) != 0 or np.asarray(value).dtype.kind not in 'iuf' or not value > 0:
-        raise ValueError(f'{name} must be a positive number, got {value!r}.')
-    _check_finite('push_speed', push_speed)
-    if np.ndim(push_speed) != 0 or push_speed < 0:
-      raise ValueError(f'push_speed must be >= 0, got {push_speed!r}.')
-    for name, value in (('stand_probability', stand_probability),
-                        ('full_speed_probability', full_speed_probability)):
-      _check_finite(name, value)
-      if np.ndim(value) != 0 or not 0 <= value <= 1:
-        raise ValueError(f'{name} must be a number in [0, 1], got {value!r}.')
-    if stand_probability + full_speed_probability > 1:
-      raise ValueError(f'stand_probability + full_speed_probability must be at most 1, got '
-                       f'{stand_probability!r} + {full_speed_probability!r}.')
+    arguments.check_commands(change_interval, stand_probability, full_speed_probability,
+                             push_speed, push_interval)
     # Per control step: the chance that the command changes, and that a push comes.
     self._change_chance = _CONTROL_TIMESTEP / float(change_interval)
     self._push_chance = _CONTROL_TIMESTEP / float(push_interval)
@@ -1001,26 +861,8 @@ class Joystick(_AntTask):
     The next random change comes as drawn; an evaluation that sets its own commands builds the
     task with `change_interval=inf`.
     """
-    _check_finite('velocity', velocity)
-    velocity = np.array(velocity, np.float64)
-    if velocity.shape != (2,):
-      raise ValueError(f'velocity must be (vx, vy), got shape {velocity.shape}.')
-    speed = math.hypot(*velocity)
-    if speed > self._top_speed * (1 + 1e-9):
-      raise ValueError(f'velocity must be at most top_speed={self._top_speed:g} m/s in size, '
-                       f'got {speed:g}.')
-    self._command = velocity
-    self._scaled_command = velocity / self._top_speed
-    self._speed = speed
-    if speed:
-      self._unit = tuple((velocity / speed).tolist())
-      self._move = rewards.make_tolerance(bounds=(speed, speed), margin=speed, sigmoid='linear',
-                                          value_at_margin=0)
-      self._straight = rewards.make_tolerance(
-          margin=max(_MIN_MARGIN, min(_DRIFT_MARGIN, speed)), value_at_margin=0.1,
-          sigmoid='gaussian')
-    else:
-      self._still = self._still_kernel
+    self._command, _ = arguments.check_velocity(velocity, self._top_speed)
+    self._set_world_command(*self._command.tolist())
 
   def _draw_command(self):
     choice, heading, share = self.random.uniform(size=3)
@@ -1058,97 +900,43 @@ class Joystick(_AntTask):
     if self.random.random_sample() < self._change_chance:
       self._draw_command()
 
-  def command(self, physics):
-    """The commanded velocity over `top_speed`, in the torso's yaw frame."""
-    return physics.egocentric(self._scaled_command)
-
-  def rollout_command(self, qpos, orientation, goal, command=None):
-    del qpos, goal
-    scaled = (self._scaled_command if command is None else
-              np.asarray(command, np.float64) / self._top_speed)
-    return to_yaw_frame(orientation, np.broadcast_to(scaled, orientation.shape[:-1] + (2,)))
-
-  def _rollout_unit(self, command):
-    """Whether each command moves, its speed (1 for a standing one) and its unit vector."""
-    command = np.asarray(self._command if command is None else command, np.float64)
-    speed = np.hypot(command[..., 0], command[..., 1])
+  def _command_inputs(self, x, y):
+    """The command (x, y), whether it moves, its speed, its unit vector (ux, uy) and its drift
+    margin. A standing command gets a speed of 1, whose values `where` then drops."""
+    xp = rewards.functions(x)
+    speed = xp.hypot(x, y)
     moving = speed > 0
-    speed = np.where(moving, speed, 1.0)
-    return moving, speed, command[..., 0] / speed, command[..., 1] / speed
+    speed = xp.where(moving, speed, 1.0)
+    drift = xp.maximum(_MIN_MARGIN, xp.minimum(_DRIFT_MARGIN, speed))
+    return x, y, moving, speed, x / speed, y / speed, drift
 
-  def command_velocity(self, physics):
+  def command_vector(self, x, y, *unused):
+    """The commanded velocity over `top_speed` (in the torso's yaw frame, as the observation)."""
+    return x / self._top_speed, y / self._top_speed
+
+  def along_command(self, vx, vy, x, y, moving, speed, ux, uy, drift):
     """Speed along the command and across it; for a standing command, 0 and the whole speed."""
-    if not self._speed:
-      return 0.0, math.hypot(*physics.horizontal_velocity())
-    return physics.velocity_along(*self._unit)
+    del x, y, speed, drift
+    xp = rewards.functions(vx)
+    along, across = _along(vx, vy, ux, uy)
+    return xp.where(moving, along, 0.0), xp.where(moving, across, xp.hypot(vx, vy))
 
-  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
-    del qpos, goal
-    moving, _, ux, uy = self._rollout_unit(command)
-    vx, vy = qvel[..., 0], qvel[..., 1]
-    along, across = vx * ux + vy * uy, vy * ux - vx * uy
-    return np.where(moving, along, 0.0), np.where(moving, across, np.hypot(vx, vy))
-
-  def get_reward(self, physics):
-    if self._fall_cost and physics.has_fallen():
-      return -self._fall_cost
-    if self._speed:
-      along, across = physics.velocity_along(*self._unit)
-      track = self._move(along) * self._straight(across)
-    else:
-      track = self._still(math.hypot(*physics.horizontal_velocity()))
-    return _upright_reward(physics) * (1 + 4 * track) / 5
-
-  def rollout_reward(self, qpos, qvel, sensordata, goal=None, command=None):
-    """`get_reward` for batches of states (see Walk's); `command` [..., 2] is each state's
-    commanded velocity (`world_command()`), for states of several episodes; None: this one's."""
-    del sensordata, goal
-    # A standing command's kernels get a speed of 1, whose values np.where then drops.
-    moving, speed, ux, uy = self._rollout_unit(command)
-    vx, vy = qvel[..., 0], qvel[..., 1]
-    move = rewards.batch_tolerance(vx * ux + vy * uy, bounds=(speed, speed), margin=speed,
-                                   sigmoid='linear', value_at_margin=0)
-    straight = rewards.batch_tolerance(
-        vy * ux - vx * uy, margin=np.maximum(_MIN_MARGIN, np.minimum(_DRIFT_MARGIN, speed)),
-        value_at_margin=0.1, sigmoid='gaussian')
-    track = np.where(moving, move * straight, self._still_kernel.batch(np.hypot(vx, vy)))
-    upright = rollout_upright(qpos)
-    reward = _upright.batch(upright) * (1 + 4 * track) / 5
-    if self._fall_cost:
-      reward = np.where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
-    return reward
-
-
-def _curriculum_stages(curriculum):
-  """The stages of a joystick `curriculum` (None, a name of CURRICULA, or stages), checked."""
-  if curriculum is None:
-    return ()
-  if isinstance(curriculum, str):
-    if curriculum not in CURRICULA:
-      raise ValueError(f'Unknown curriculum {curriculum!r}; the named ones: {sorted(CURRICULA)}.')
-    curriculum = CURRICULA[curriculum]
-  try:
-    stages = tuple((start, dict(arguments)) for start, arguments in curriculum)
-  except (TypeError, ValueError):
-    raise ValueError(f'curriculum must be a name or (start step, arguments) pairs, got '
-                     f'{curriculum!r}.') from None
-  starts = [start for start, _ in stages]
-  if (not stages or not all(isinstance(x, (int, np.integer)) for x in starts) or starts[0] != 0
-      or any(b <= a for a, b in zip(starts, starts[1:]))):
-    raise ValueError(f'A curriculum\'s stages start at rising whole step counts, the first at 0; '
-                     f'got {starts}.')
-  for start, arguments in stages:
-    unknown = sorted(set(arguments) - set(_STAGE_ARGUMENTS))
-    if unknown:
-      raise ValueError(f'The curriculum stage at step {start} sets {unknown}; a stage sets only '
-                       f'{list(_STAGE_ARGUMENTS)}.')
-  return tuple((int(start), arguments) for start, arguments in stages)
+  def reward(self, vx, vy, upright, x, y, moving, speed, ux, uy, drift):
+    """The reward (see the class) of moving at (vx, vy) under the command (x, y)."""
+    del x, y
+    xp = rewards.functions(vx)
+    along, across = _along(vx, vy, ux, uy)
+    move = rewards.linear(along, (speed, speed), speed, value_at_margin=0.0)
+    straight = rewards.gaussian(across, (0.0, 0.0), drift, value_at_margin=0.1)
+    track = xp.where(moving, move * straight, self._still(xp.hypot(vx, vy)))
+    reward = _upright(upright) * (1 + 4 * track) / 5
+    return self._fallen(upright, reward) if self._fall_cost else reward
 
 
 def curriculum_stage(curriculum, steps):
   """The index of the stage of `curriculum` (as the joystick takes it) that a run is on after
   `steps` control steps: the last one that has started; 0 without a curriculum."""
-  stages = _curriculum_stages(curriculum)
+  stages = arguments.curriculum_stages(curriculum, CURRICULA, _STAGE_ARGUMENTS)
   return max([i for i, (start, _) in enumerate(stages) if start <= steps], default=0)
 
 

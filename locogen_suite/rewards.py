@@ -1,11 +1,15 @@
-"""Fast scalar versions of `dm_control.utils.rewards.tolerance`.
+"""Tolerances as `dm_control.utils.rewards.tolerance`, for one state and for a batch alike.
 
-dm_control's `tolerance` is written for arrays and costs about 20 us per scalar call, a fifth of a
-whole Ant control step. `make_tolerance` checks its arguments once and returns a `Tolerance`, a
-plain-float function of x with the same values (tests compare the two) for the sigmoids the
-locogen tasks use; other sigmoids defer to dm_control. Each one also has `.batch`, the same
-tolerance over numpy arrays, so that a planner can score batches of rollout states with exactly
-the parameters a task's scalar reward uses.
+A task's reward is written once, over the quantities it needs: floats for one state (`get_reward`),
+arrays with leading batch axes for many (a planner's rollouts, a MuJoCo batch of environments).
+`functions(x)` gives the functions to compute on x with: math's for a float, numpy's for an array.
+numpy costs about 1 us a call on a float, and dm_control's `tolerance` about 20 us, a fifth of a
+whole Ant control step, so one state is computed in float arithmetic.
+
+`make_tolerance` checks its arguments once and returns a `Tolerance`, x -> tolerance(x, ...), with
+dm_control's values (tests compare the two) for the sigmoids the locogen tasks use; other sigmoids
+defer to dm_control. `linear` and `gaussian` take their bounds and margin at each call, as arrays
+too, for a tolerance whose parameters differ from state to state (a joystick command's speed).
 
 A `Tolerance` is an object of a module-level class rather than a closure, so that the tasks that
 hold them, and so the environments, pickle.
@@ -17,25 +21,113 @@ from dm_control.utils import rewards
 import numpy as np
 
 
-class Tolerance:
-  """`x -> tolerance(x, bounds, margin, sigmoid, value_at_margin)`; `batch(x)` for arrays.
+def _where(condition, x, y):
+  return x if condition else y
 
-  Made by `make_tolerance`, which picks the subclass for the sigmoid. The arguments are kept as
-  attributes, so a tolerance pickles and prints as what it computes.
+
+class _Floats:
+  """The numpy functions the rewards use, for floats: math's and Python's (same order of NaNs as
+  the one-state rewards always had)."""
+  exp = staticmethod(math.exp)
+  hypot = staticmethod(math.hypot)
+  maximum = staticmethod(max)
+  minimum = staticmethod(min)
+  where = staticmethod(_where)
+
+
+_FLOATS = _Floats()
+
+
+def functions(x):
+  """The functions (exp, hypot, maximum, minimum, where) to compute on `x` with: math's for a
+  float (one state), numpy's for an array (a batch)."""
+  return _FLOATS if isinstance(x, float) else np
+
+
+def _tolerance(x, lower, upper, margin, shape, scale):
+  """1 inside [lower, upper]; outside, `shape(functions, d)` of the distance d to the bounds over
+  `margin`, times `scale`."""
+  if isinstance(x, float):  # One state: float comparisons, 5x faster than numpy's on a float.
+    if lower <= x <= upper:
+      return 1.0
+    return shape(_FLOATS, (lower - x if x < lower else x - upper) / margin * scale)
+  x = np.asarray(x, np.float64)
+  # dm_control's order of operations, so that results agree to the last bits or so.
+  scaled = np.where(x < lower, lower - x, x - upper) / margin * scale
+  return np.where((lower <= x) & (x <= upper), 1.0, shape(np, scaled))
+
+
+# The sigmoids, as functions of the scaled distance outside the bounds.
+
+
+def _outside(xp, scaled):
+  del xp, scaled
+  return 0.0
+
+
+def _gaussian(xp, scaled):
+  return xp.exp(-0.5 * scaled * scaled)  # `** 2` would overflow where this gives 0.
+
+
+def _linear(xp, scaled):
+  # From 1 at the bounds to `value_at_margin` at the margin, to 0.
+  return xp.where(scaled < 1, 1 - scaled, 0.0)
+
+
+_GAUSSIAN_SCALES = {}  # By value_at_margin: a joystick's reward asks at every step.
+
+
+def _gaussian_scale(value_at_margin):
+  scale = _GAUSSIAN_SCALES.get(value_at_margin)
+  if scale is None:
+    scale = _GAUSSIAN_SCALES[value_at_margin] = math.sqrt(-2 * math.log(value_at_margin))
+  return scale
+
+
+def gaussian(x, bounds, margin, value_at_margin=0.1):
+  """`tolerance(x, bounds, margin, 'gaussian', value_at_margin)`, unchecked: bounds and margin
+  (> 0) may be arrays, broadcast against x."""
+  return _tolerance(x, *bounds, margin, _gaussian, _gaussian_scale(value_at_margin))
+
+
+def linear(x, bounds, margin, value_at_margin=0.0):
+  """`tolerance(x, bounds, margin, 'linear', value_at_margin)`, unchecked: bounds and margin
+  (> 0) may be arrays, broadcast against x."""
+  return _tolerance(x, *bounds, margin, _linear, 1 - value_at_margin)
+
+
+class Tolerance:
+  """`x -> tolerance(x, bounds, margin, sigmoid, value_at_margin)`, x a float or an array.
+
+  Made by `make_tolerance`, which checks the arguments. They are kept as attributes, so a
+  tolerance pickles and prints as what it computes.
   """
 
-  __slots__ = ('bounds', 'margin', 'sigmoid', 'value_at_margin', '_lower', '_upper')
+  __slots__ = ('bounds', 'margin', 'sigmoid', 'value_at_margin', '_arguments')
 
   def __init__(self, bounds, margin, sigmoid, value_at_margin):
     self.bounds, self.margin = bounds, margin
     self.sigmoid, self.value_at_margin = sigmoid, value_at_margin
-    self._lower, self._upper = bounds
+    if margin == 0:  # 1 inside the bounds, 0 outside.
+      self._arguments = (*bounds, 1.0, _outside, 1.0)
+    elif sigmoid == 'gaussian' and 0 < value_at_margin < 1:
+      self._arguments = (*bounds, margin, _gaussian, _gaussian_scale(value_at_margin))
+    elif sigmoid == 'linear' and 0 <= value_at_margin < 1:
+      self._arguments = (*bounds, margin, _linear, 1 - value_at_margin)
+    else:
+      self._arguments = None
 
   def __call__(self, x):
-    raise NotImplementedError
-
-  def batch(self, x):
-    raise NotImplementedError
+    if self._arguments is None:  # Any other sigmoid: dm_control's implementation.
+      value = rewards.tolerance(np.asarray(x, np.float64), self.bounds, self.margin, self.sigmoid,
+                                self.value_at_margin)
+      return float(value) if isinstance(x, float) else value
+    lower, upper, margin, shape, scale = self._arguments
+    if isinstance(x, float):  # As _tolerance's, inline: one state's reward calls it 3-5 times.
+      if lower <= x <= upper:
+        return 1.0
+      return shape(_FLOATS, (lower - x if x < lower else x - upper) / margin * scale)
+    return _tolerance(x, lower, upper, margin, shape, scale)
 
   def __getstate__(self):
     return self.bounds, self.margin, self.sigmoid, self.value_at_margin
@@ -48,124 +140,23 @@ class Tolerance:
             f'sigmoid={self.sigmoid!r}, value_at_margin={self.value_at_margin!r})')
 
 
-class _Interval(Tolerance):
-  """margin == 0: 1 inside the bounds, 0 outside."""
-
-  __slots__ = ()
-
-  def __call__(self, x):
-    return 1.0 if self._lower <= x <= self._upper else 0.0
-
-  def batch(self, x):
-    return np.where((self._lower <= x) & (x <= self._upper), 1.0, 0.0)
-
-
-class _Gaussian(Tolerance):
-  """The gaussian sigmoid, with the same order of operations as dm_control, so that results agree
-  to the last bits or so."""
-
-  __slots__ = ('_scale',)
-
-  def __init__(self, bounds, margin, sigmoid, value_at_margin):
-    super().__init__(bounds, margin, sigmoid, value_at_margin)
-    self._scale = math.sqrt(-2 * math.log(value_at_margin))
-
-  def __call__(self, x):
-    lower, upper = self._lower, self._upper
-    if lower <= x <= upper:
-      return 1.0
-    scaled = (lower - x if x < lower else x - upper) / self.margin * self._scale
-    return math.exp(-0.5 * scaled * scaled)  # `** 2` would overflow where this gives 0.
-
-  def batch(self, x):
-    lower, upper = self._lower, self._upper
-    x = np.asarray(x, np.float64)
-    scaled = np.where(x < lower, lower - x, x - upper) / self.margin * self._scale
-    return np.where((lower <= x) & (x <= upper), 1.0, np.exp(-0.5 * scaled * scaled))
-
-
-class _Linear(Tolerance):
-  """The linear sigmoid: falls from 1 at the bounds to `value_at_margin` at the margin, to 0."""
-
-  __slots__ = ('_scale',)
-
-  def __init__(self, bounds, margin, sigmoid, value_at_margin):
-    super().__init__(bounds, margin, sigmoid, value_at_margin)
-    self._scale = 1 - value_at_margin
-
-  def __call__(self, x):
-    lower, upper = self._lower, self._upper
-    if lower <= x <= upper:
-      return 1.0
-    scaled = (lower - x if x < lower else x - upper) / self.margin * self._scale
-    return 1 - scaled if scaled < 1 else 0.0
-
-  def batch(self, x):
-    lower, upper = self._lower, self._upper
-    x = np.asarray(x, np.float64)
-    scaled = np.where(x < lower, lower - x, x - upper) / self.margin * self._scale
-    return np.where((lower <= x) & (x <= upper), 1.0, np.where(scaled < 1, 1 - scaled, 0.0))
-
-
-class _DmControl(Tolerance):
-  """Any other sigmoid: dm_control's own implementation."""
-
-  __slots__ = ()
-
-  def __call__(self, x):
-    return float(rewards.tolerance(x, self.bounds, self.margin, self.sigmoid,
-                                   self.value_at_margin))
-
-  def batch(self, x):
-    return rewards.tolerance(np.asarray(x, np.float64), self.bounds, self.margin, self.sigmoid,
-                             self.value_at_margin)
-
-
 def make_tolerance(bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_margin=0.1):
-  """Returns `x -> tolerance(x, bounds, margin, sigmoid, value_at_margin)` for scalar x.
+  """Returns `x -> tolerance(x, bounds, margin, sigmoid, value_at_margin)`.
 
   The result is 1 when `bounds[0] <= x <= bounds[1]` and falls off outside over `margin`, as in
-  `dm_control.utils.rewards.tolerance`. Its `.batch` method is the same function over arrays.
+  `dm_control.utils.rewards.tolerance`, for a float x (a float) or an array (an array).
   """
   lower, upper = bounds
   if lower > upper:
     raise ValueError('Lower bound must be <= upper bound.')
   if margin < 0:
     raise ValueError('`margin` must be non-negative.')
-  arguments = (lower, upper), margin, sigmoid, value_at_margin
-  if margin == 0:
-    return _Interval(*arguments)
-  if sigmoid == 'gaussian' and 0 < value_at_margin < 1:
-    return _Gaussian(*arguments)
-  if sigmoid == 'linear' and 0 <= value_at_margin < 1:
-    return _Linear(*arguments)
-  # Anything else: dm_control's implementation, which also raises its own errors.
-  rewards.tolerance(0.0, bounds, margin, sigmoid, value_at_margin)
-  return _DmControl(*arguments)
-
-
-def batch_tolerance(x, bounds=(0.0, 0.0), margin=1.0, sigmoid='gaussian', value_at_margin=0.1):
-  """`make_tolerance(...).batch(x)` with bounds and margins that are arrays, broadcast against x.
-
-  It scores states of several episodes at once, each with its own parameters (such as the speed
-  a joystick command sets). The margins must be positive; the sigmoid is gaussian or linear.
-  """
-  lower, upper = np.asarray(bounds[0], np.float64), np.asarray(bounds[1], np.float64)
-  margin = np.asarray(margin, np.float64)
-  if np.any(lower > upper):
-    raise ValueError('Lower bound must be <= upper bound.')
-  if not np.all(margin > 0):
-    raise ValueError('`margin` must be positive.')
-  if sigmoid == 'gaussian' and 0 < value_at_margin < 1:
-    kind = _Gaussian
-  elif sigmoid == 'linear' and 0 <= value_at_margin < 1:
-    kind = _Linear
-  else:
-    raise ValueError(f'batch_tolerance takes a gaussian or linear sigmoid, with value_at_margin '
-                     f'in (0, 1) or [0, 1); got {sigmoid!r}, {value_at_margin!r}.')
-  return kind((lower, upper), margin, sigmoid, value_at_margin).batch(x)
+  tolerance_ = Tolerance((lower, upper), margin, sigmoid, value_at_margin)
+  if tolerance_._arguments is None:  # pylint: disable=protected-access
+    rewards.tolerance(0.0, bounds, margin, sigmoid, value_at_margin)  # Raises its own errors.
+  return tolerance_
 
 
 def tolerance(x, bounds=(0.0, 0.0), margin=0.0, sigmoid='gaussian', value_at_margin=0.1):
-  """`dm_control.utils.rewards.tolerance` for a scalar x."""
+  """`dm_control.utils.rewards.tolerance`, at float speed for a float x."""
   return make_tolerance(bounds, margin, sigmoid, value_at_margin)(x)

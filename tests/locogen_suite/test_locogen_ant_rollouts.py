@@ -1,5 +1,7 @@
-"""locogen_suite/locogen_ant.py's batched twins of the step functions (rollout_reward,
-rollout_observation, rollout_fallen), which the planner and RolloutEnvironment step with."""
+"""locogen_suite/locogen_ant.py: each task's reward, command and command velocity are one
+function, which gives one state (get_reward, get_observation, command_velocity) what it gives a
+batch of states (rollout_reward, rollout_observation, rollout_command_velocity, rollout_fallen:
+what the planner and RolloutEnvironment step with)."""
 
 import math
 
@@ -103,3 +105,24 @@ def test_twins_score_each_state_with_its_own_command(task):
   if isinstance(task, locogen_ant.Joystick):  # Standing and moving commands alike.
     speeds = np.hypot(*command.T)
     assert (speeds == 0).any() or len(set(speeds)) > 1
+
+
+@pytest.mark.parametrize('task', ['walk', 'joystick', 'goto'])
+def test_a_reward_is_one_function_of_floats_and_of_arrays(task):
+  env = locogen_suite.load('locogen_ant', task, task_kwargs={'random': 3, 'fall_cost': 2.0}
+                           if task != 'goto' else {'random': 3})
+  env.reset()
+  rng = np.random.default_rng(3)
+  states, expected = [], []
+  for physics in _random_states(env, rng, 50):
+    vx, vy = physics.horizontal_velocity()
+    inputs = env.task._inputs(physics)  # pylint: disable=protected-access
+    states.append((vx, vy, float(physics.torso_upright()), *inputs))
+    expected.append((env.task.reward(*states[-1]), env.task.along_command(vx, vy, *inputs)))
+    assert isinstance(expected[-1][0], float)
+  columns = [np.array(column) for column in zip(*states)]
+  # Bit for bit but for numpy's exp and hypot, which may differ from math's in the last place.
+  np.testing.assert_allclose(env.task.reward(*columns), [e[0] for e in expected], rtol=1e-14,
+                             atol=1e-15)
+  np.testing.assert_allclose(np.stack(env.task.along_command(*columns[:2], *columns[3:]), -1),
+                             [e[1] for e in expected], rtol=1e-14, atol=1e-15)

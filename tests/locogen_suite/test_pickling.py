@@ -86,7 +86,7 @@ def test_tolerances_pickle_and_keep_their_values(kwargs):
   copied = pickle.loads(pickle.dumps(tolerance))
   x = np.linspace(-4, 5, 101)
   assert [copied(v) for v in x] == [tolerance(v) for v in x]
-  np.testing.assert_array_equal(copied.batch(x), tolerance.batch(x))
+  np.testing.assert_array_equal(copied(x), tolerance(x))
   assert repr(copied) == repr(tolerance)
 
 
