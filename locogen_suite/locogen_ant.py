@@ -13,10 +13,8 @@ of the top speed (joystick), all in the torso's yaw frame. A unit heading is a f
 command, so a joystick policy walks the walk tasks unchanged.
 """
 
-import collections
 import math
 
-from dm_control import mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import containers
@@ -24,10 +22,11 @@ import mujoco as mj
 import numpy as np
 
 from locogen_suite import ant_model
+from locogen_suite import ant_task
 from locogen_suite import rewards
 from locogen_suite import start_states as start_state_pools
 from locogen_suite import task_arguments as arguments
-from locogen_suite.frames import rollout_orientation, rollout_upright, to_yaw_frame
+from locogen_suite.frames import rollout_upright
 
 _CONTROL_TIMESTEP = 0.05  # As in the original study; the model's timestep is 0.01 s.
 _WALK_TIME_LIMIT = 10
@@ -51,35 +50,13 @@ _CHANGE_INTERVAL = 3.0
 _STAND_PROBABILITY = 0.15  # Shares of the drawn commands that stand, and that go at top speed.
 _FULL_SPEED_PROBABILITY = 0.45
 _PUSH_INTERVAL = 5.0  # Mean seconds between pushes, where pushes are on.
-# Named command curricula of the joystick task (its `curriculum` argument): stages of (the run's
-# control step it starts at, the task's arguments from then on, over the ones it was built with).
-# A training run moves its environments on (`Joystick.set_stage`) as its step count passes each
-# start. 'warm_start' begins with what a walker along a heading knows (full-speed commands whose
-# heading changes), then adds stands, lower speeds and reversals (the task's own distribution),
-# then, in the last third of a 30M-step run, kicks of 1 m/s every 2 s (compare's push row).
-CURRICULA = {
-    'warm_start': ((0, dict(stand_probability=0.0, full_speed_probability=1.0)),
-                   (2_000_000, {}),
-                   (20_000_000, dict(push_speed=1.0, push_interval=2.0))),
-    # warm_start's last stage from the first step: for a run that continues a command network.
-    'pushes': ((0, dict(push_speed=1.0, push_interval=2.0)),),
-}
-# The arguments a curriculum stage may set.
-_STAGE_ARGUMENTS = ('change_interval', 'stand_probability', 'full_speed_probability',
-                    'push_speed', 'push_interval')
 # The drift margin of a command slower than _DRIFT_MARGIN is its speed, down to this; a standing
 # command's speed margin is this too (m/s).
 _MIN_MARGIN = 0.3
 
-# The torso's z-axis pointing below the horizon is a fall: the Ant cannot right itself.
-_FALLEN_UPRIGHT = 0.0
 _UPRIGHT_DEVIATION = 30  # Degrees of tilt that still earn the full upright reward.
 _UPRIGHT_COS = math.cos(math.radians(_UPRIGHT_DEVIATION))
-_INIT_HEIGHT = 0.75  # High enough that no leg pose touches the floor.
 
-_NUM_JOINTS = 8
-_FREEJOINT_QPOS = 7
-_FREEJOINT_QVEL = 6
 
 # Walk episodes given a pool of start states (see `Walk`) start from one with this probability,
 # so that half of them still start from rest, as the primitives were trained.
@@ -95,9 +72,16 @@ HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': np.pi, 'walk_pos_y': np.pi / 2,
 
 SUITE = containers.TaggedTasks()
 
-# The model, as dm_control's suite domains give theirs (xml/locogen_ant.xml is it written out).
+# The model and its Physics, as dm_control's suite domains give theirs (xml/locogen_ant.xml is the
+# model written out), and the joystick's named command curricula.
 get_model_and_assets = ant_model.get_model_and_assets
 model_assets = ant_model.model_assets
+Physics = ant_model.Physics
+CURRICULA = arguments.CURRICULA
+curriculum_stage = arguments.curriculum_stage
+_NUM_JOINTS, _FREEJOINT_QPOS, _FREEJOINT_QVEL = (
+    ant_model.NUM_JOINTS, ant_model.FREEJOINT_QPOS, ant_model.FREEJOINT_QVEL)
+_FALLEN_UPRIGHT = ant_model.FALLEN_UPRIGHT
 
 
 def _environment(task, goal, time_limit, environment_kwargs):
@@ -181,325 +165,9 @@ def goto(goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=GOAL_RADIUS,
   return _environment(task, True, time_limit, environment_kwargs)
 
 
-class Physics(mujoco.Physics):
-  """Physics simulation with the quantities the Ant tasks talk about."""
-
-  def _reload_from_data(self, data):
-    super()._reload_from_data(data)
-    # Views into mjData are made once here (they stay valid for the life of `data`), so the hot
-    # path does no lookups by name and no wrapper attribute access.
-    model, raw = self.model, self.data.ptr
-    self._model_ptr, self._data_ptr = model.ptr, raw
-    torso = model.name2id('torso', 'body')
-    self._qpos, self._qvel, self._ctrl = raw.qpos, raw.qvel, raw.ctrl
-    self._qvel_xy = raw.qvel[:2]
-    self._ctrl_low, self._ctrl_high = model.actuator_ctrlrange.T.tolist()
-    self._torso_xpos, self._torso_xmat = raw.xpos[torso], raw.xmat[torso]
-    self._torso_xy, self._torso_z = raw.xpos[torso, :2], raw.xpos[torso, 2:]
-    sensor = {name: model.sensor_adr[model.name2id(name, 'sensor')]
-              for name in ('torso_velocimeter', 'torso_gyro')}
-    self._local_velocity = raw.sensordata[sensor['torso_velocimeter']:][:3]
-    self._angular_velocity = raw.sensordata[sensor['torso_gyro']:][:3]
-    goal = mj.mj_name2id(model.ptr, mj.mjtObj.mjOBJ_BODY, 'goal')
-    # Walk tasks' models have no goal.
-    self._goal_xy = raw.mocap_pos[model.body_mocapid[goal], :2] if goal >= 0 else None
-    # MuJoCo counts (and recovers from, by resetting) non-finite positions, velocities and
-    # accelerations. mj_resetData zeroes the counters, so any count means a divergence since
-    # the last reset.
-    self._divergence_warnings = [raw.warning[w] for w in (
-        mj.mjtWarning.mjWARN_BADQPOS, mj.mjtWarning.mjWARN_BADQVEL, mj.mjtWarning.mjWARN_BADQACC)]
-
-  def step(self, nstep=1):
-    """Advances the physics by `nstep` substeps.
-
-    mj_step2 + mj_step + mj_step1 keeps mjData in sync with qpos/qvel at the end, as dm_control's
-    legacy step does, without its per-step copy of every warning counter: divergence is read off
-    the counters by `diverged()` and ends the episode instead of raising.
-    """
-    mj.mj_step2(self._model_ptr, self._data_ptr)
-    if nstep > 1:
-      mj.mj_step(self._model_ptr, self._data_ptr, nstep - 1)
-    mj.mj_step1(self._model_ptr, self._data_ptr)
-
-  def set_clipped_control(self, action):
-    """Sets the controls to `action` (a sequence of floats) clipped to the control range."""
-    # Plain float comparisons: for 8 numbers, 3x cheaper than np.clip.
-    self._ctrl[:] = [low if x < low else high if x > high else x
-                     for x, low, high in zip(action, self._ctrl_low, self._ctrl_high)]
-
-  def diverged(self):
-    """Returns True if the simulation blew up (and MuJoCo reset it) since the last reset."""
-    first, second, third = self._divergence_warnings
-    return bool(first.number or second.number or third.number)
-
-  def horizontal_velocity(self):
-    """Returns the torso's horizontal velocity in the world frame, as floats (vx, vy)."""
-    vx, vy = self._qvel_xy.tolist()
-    return vx, vy
-
-  def torso_position(self):
-    """Returns the torso's position (x, y, z) in the world frame."""
-    return self._torso_xpos.copy()
-
-  def torso_height(self):
-    """Returns the torso's height above the floor (world z) as a 1-element array."""
-    return self._torso_z.copy()
-
-  def torso_orientation(self):
-    """Returns the torso's rotation matrix (torso to world frame), flattened row-major."""
-    return self._torso_xmat.copy()
-
-  def torso_upright(self):
-    """Returns the world z-component of the torso's z-axis: 1 upright, -1 upside down."""
-    return self._torso_xmat[8]
-
-  def torso_yaw(self):
-    """Returns the heading of the torso's x-axis in the world plane (radians from world +x)."""
-    return math.atan2(self._torso_xmat[3], self._torso_xmat[0])
-
-  def torso_world_velocity(self):
-    """Returns the torso's linear velocity (vx, vy, vz) in the world frame."""
-    # A free joint's linear velocity is expressed in the world frame.
-    return self._qvel[:3].copy()
-
-  def torso_local_velocity(self):
-    """Returns the torso's linear velocity in the torso frame (the `torso_velocity` observation)."""
-    return self._local_velocity.copy()
-
-  def torso_local_angular_velocity(self):
-    """Returns the torso's angular velocity in the torso frame (the `torso_angular_velocity`
-    observation)."""
-    return self._angular_velocity.copy()
-
-  def velocity_along(self, cos, sin):
-    """Returns the torso's horizontal velocity along the world direction (cos, sin), a unit
-    vector, and across it (left positive), in m/s."""
-    vx, vy = self.horizontal_velocity()
-    return vx * cos + vy * sin, vy * cos - vx * sin
-
-  def joint_angles(self):
-    """Returns the 8 hinge angles (radians), hips and ankles in actuator order."""
-    return self._qpos[_FREEJOINT_QPOS:].copy()
-
-  def joint_velocities(self):
-    """Returns the 8 hinge velocities (radians/s), in the order of `joint_angles`."""
-    return self._qvel[_FREEJOINT_QVEL:].copy()
-
-  def has_fallen(self):
-    """Returns True once the torso has tipped past horizontal."""
-    return self._torso_xmat[8] < _FALLEN_UPRIGHT
-
-  def egocentric(self, vector):
-    """Rotates a world-plane vector (x, y) into the torso's yaw frame."""
-    return to_yaw_frame(self._torso_xmat, vector)
-
-  def goal_position(self):
-    """Returns the goal's (x, y): read from the mocap body, so moving it retargets the task."""
-    if self._goal_xy is None:
-      raise ValueError('This model has no goal; use a goto task.')
-    return self._goal_xy.copy()
-
-  def set_goal_position(self, xy):
-    """Moves the goal marker (the mocap body) to `xy`."""
-    self.goal_position()  # Raises if there is no goal.
-    self._goal_xy[:] = xy
-
-  def goal_vector(self):
-    """Returns the horizontal vector (x, y) from the torso to the goal, in the world frame, as
-    floats."""
-    if self._goal_xy is None:
-      raise ValueError('This model has no goal; use a goto task.')
-    gx, gy = self._goal_xy.tolist()
-    tx, ty = self._torso_xy.tolist()
-    return gx - tx, gy - ty
-
-  def goal_distance(self):
-    """Returns the horizontal distance (m) from the torso to the goal."""
-    return math.hypot(*self.goal_vector())
-
-
 # 1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down.
 _upright = rewards.make_tolerance(bounds=(_UPRIGHT_COS, float('inf')), margin=1 + _UPRIGHT_COS,
                                   sigmoid='linear', value_at_margin=0)
-
-
-def _along(vx, vy, cos, sin):
-  """The velocity (vx, vy) along the unit vector (cos, sin) and across it (left positive)."""
-  return vx * cos + vy * sin, vy * cos - vx * sin
-
-
-class _AntTask(base.Task):
-  """What every Ant task shares: start pose, proprioception, action checks and termination.
-
-  `COMMAND` says what the `command` observation holds: 'heading' (the unit vector of a heading)
-  or 'goal' (the vector to the goal). Agents read it, and `fixed_heading` and `goal_radius`,
-  instead of keeping their own copies of these facts.
-
-  A task's reward, command velocity and command are written once, as `reward`,
-  `along_command` and `command_vector`: functions of the torso's world velocity (vx, vy), its
-  uprightness and the task's inputs (the heading, the vector to the goal, the commanded
-  velocity), which are floats for one state and arrays for a batch. `get_reward`, `command` and
-  `command_velocity` call them on a physics' state; the `rollout_*` methods on batches of states
-  (qpos, qvel with leading batch axes, and each state's goal or command), such as a planner's
-  rollouts or a MuJoCo batch of environments.
-  """
-
-  COMMAND = None
-  fixed_heading = None  # The world heading of a task that walks along one, else None.
-  goal_radius = None  # The success radius of a task with a goal, else None.
-  changes_command = False  # Whether after_step may change the command mid-episode.
-  _fall_cost = 0.0
-
-  def initialize_episode(self, physics):
-    """Starts upright above the origin at a random yaw, with every joint at a random angle."""
-    yaw = self.random.uniform(-np.pi, np.pi)
-    qpos = physics.data.qpos
-    qpos[:3] = 0.0, 0.0, _INIT_HEIGHT
-    qpos[3:7] = np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
-    lower, upper = physics.model.jnt_range[1:].T
-    qpos[_FREEJOINT_QPOS:] = self.random.uniform(lower, upper)
-    physics.data.qvel[:] = 0.1 * self.random.randn(physics.model.nv)
-    super().initialize_episode(physics)
-
-  def before_step(self, action, physics):
-    """Checks the action, then applies it clipped to the actuators' range (+-1)."""
-    action = np.asarray(action)
-    if action.dtype.kind not in 'biuf':  # float64 conversion would drop an imaginary part.
-      raise ValueError(f'Action must be real numbers, got dtype {action.dtype}: {action!r}.')
-    if action.shape != (_NUM_JOINTS,):
-      raise ValueError(f'Action must have shape ({_NUM_JOINTS},), got {action.shape}.')
-    values = action.tolist()
-    if not all(map(math.isfinite, values)):  # 5x faster than numpy for 8 numbers.
-      raise ValueError(f'Action contains NaN or inf: {action!r}.')
-    physics.set_clipped_control(values)
-
-  def get_termination(self, physics):
-    """Ends the episode (discount 0) when the Ant falls over or the simulation diverges."""
-    if physics.has_fallen() or physics.diverged():
-      return 0.0
-    return None
-
-  def get_observation(self, physics):
-    """Returns the proprioceptive observations shared by all tasks, plus this task's command."""
-    obs = collections.OrderedDict()
-    obs['joint_angles'] = physics.joint_angles()
-    obs['joint_velocities'] = physics.joint_velocities()
-    obs['torso_height'] = physics.torso_height()
-    obs['torso_orientation'] = physics.torso_orientation()
-    obs['torso_velocity'] = physics.torso_local_velocity()
-    obs['torso_angular_velocity'] = physics.torso_local_angular_velocity()
-    obs['command'] = self.command(physics)
-    return obs
-
-  def rollout_observation(self, qpos, qvel, goal=None, command=None):
-    """`get_observation` for batches of states, such as a planner's rollouts.
-
-    Args:
-      qpos: [..., nq] joint positions; the torso's pose is the free joint's (its first 7).
-      qvel: [..., nv] joint velocities, with the same leading dimensions.
-      goal: [..., 2] goal (x, y), for tasks with one (rollouts do not carry the mocap goal).
-      command: [..., 2] each state's `world_command()`, for states of several episodes of a
-        task whose command is not the goal (a batch of environments); None: this episode's.
-
-    Returns:
-      An OrderedDict of [..., size] arrays, equal (to rounding) to `get_observation` of a physics
-      in each state. The two velocity sensors sit at the torso's origin, in its frame, so they are
-      the free joint's velocities in that frame; they are read from qvel, not from the
-      rollout's sensordata, which MuJoCo records before each step's integration.
-    """
-    orientation = rollout_orientation(qpos)
-    rotation = orientation.reshape(*orientation.shape[:-1], 3, 3)
-    obs = collections.OrderedDict()
-    obs['joint_angles'] = qpos[..., _FREEJOINT_QPOS:]
-    obs['joint_velocities'] = qvel[..., _FREEJOINT_QVEL:]
-    obs['torso_height'] = qpos[..., 2:3]
-    obs['torso_orientation'] = orientation
-    # A free joint's linear velocity is in the world frame, its angular velocity in the body's.
-    obs['torso_velocity'] = np.einsum('...ji,...j->...i', rotation, qvel[..., :3])
-    obs['torso_angular_velocity'] = qvel[..., 3:6]
-    obs['command'] = self.rollout_command(qpos, orientation, goal, command)
-    return obs
-
-  # The task's inputs: the arguments of `reward`, `along_command` and `command_vector` after the
-  # torso's. The walk and joystick tasks' are functions of their world command, which the task
-  # keeps for one state and a batch gives per state.
-
-  def _inputs(self, physics):
-    """This episode's inputs, in the physics' state: floats."""
-    del physics
-    return self._own_inputs
-
-  def _rollout_inputs(self, qpos, goal, command):
-    """The inputs of states of `qpos` [..., nq], with their goals or commands (see
-    `rollout_observation`)."""
-    del qpos, goal
-    command = np.asarray(self.world_command() if command is None else command, np.float64)
-    return self._command_inputs(command[..., 0], command[..., 1])
-
-  def _set_world_command(self, x, y):
-    self._own_inputs = self._command_inputs(x, y)
-
-  def _command_inputs(self, x, y):
-    """The inputs of the world command (x, y): floats or arrays."""
-    raise NotImplementedError
-
-  def reward(self, vx, vy, upright, *inputs):
-    """The reward of states whose torso moves at (vx, vy) (world frame, m/s) with `upright`
-    (the world z-component of its z-axis), given the task's inputs: floats or arrays."""
-    raise NotImplementedError
-
-  def along_command(self, vx, vy, *inputs):
-    """The torso's horizontal speed along the command and across it (m/s), as `reward`'s."""
-    raise NotImplementedError
-
-  def command_vector(self, *inputs):
-    """The world-plane vector (x, y) that the `command` observation turns into the yaw frame."""
-    raise NotImplementedError
-
-  def get_reward(self, physics):
-    vx, vy = physics.horizontal_velocity()
-    return self.reward(vx, vy, float(physics.torso_upright()), *self._inputs(physics))
-
-  def rollout_reward(self, qpos, qvel, sensordata=None, goal=None, command=None):
-    """`get_reward` for batches of states, such as a planner's rollouts.
-
-    Args:
-      qpos, qvel, goal, command: as `rollout_observation`'s.
-      sensordata: [..., nsensordata]; unused, since the reward reads world velocities from qvel.
-
-    Returns:
-      [...] rewards, equal (to rounding) to `get_reward` of a physics in each state.
-    """
-    del sensordata
-    return self.reward(qvel[..., 0], qvel[..., 1], rollout_upright(qpos),
-                       *self._rollout_inputs(qpos, goal, command))
-
-  def command_velocity(self, physics):
-    """Returns the torso's horizontal speed along the command and across it (m/s)."""
-    vx, vy = physics.horizontal_velocity()
-    return self.along_command(vx, vy, *self._inputs(physics))
-
-  def rollout_command_velocity(self, qpos, qvel, goal=None, command=None):
-    """`command_velocity` for batches of states (arguments as `rollout_observation`'s): two
-    [...] arrays, along the command and across it."""
-    return self.along_command(qvel[..., 0], qvel[..., 1],
-                              *self._rollout_inputs(qpos, goal, command))
-
-  def command(self, physics):
-    return physics.egocentric(self.command_vector(*self._inputs(physics)))
-
-  def rollout_command(self, qpos, orientation, goal, command=None):
-    vector = np.stack(np.broadcast_arrays(
-        *self.command_vector(*self._rollout_inputs(qpos, goal, command))), -1)
-    return to_yaw_frame(orientation, np.broadcast_to(vector, orientation.shape[:-1] + (2,)))
-
-  def world_command(self):
-    """This episode's command as the `rollout_*` methods' `command` takes it (None: the goal's)."""
-    return None
-
-  def _fallen(self, upright, reward):
-    """-fall_cost where the torso has tipped past horizontal, else `reward`."""
-    return rewards.functions(upright).where(upright < _FALLEN_UPRIGHT, -self._fall_cost, reward)
 
 
 def load_start_states(source):
@@ -509,7 +177,7 @@ def load_start_states(source):
                                 _FREEJOINT_QVEL + _NUM_JOINTS)
 
 
-class Walk(_AntTask):
+class Walk(ant_task.AntTask):
   """Walk along a heading in the world plane.
 
   reward = upright * (1 + 4 * move * straight) / 5, where
@@ -602,7 +270,7 @@ class Walk(_AntTask):
       self.start_index = int(self.random.randint(len(qpos)))
       physics.data.qpos[:] = qpos[self.start_index]
       physics.data.qvel[:] = qvel[self.start_index]
-      base.Task.initialize_episode(self, physics)  # Not _AntTask's: that draws the rest pose.
+      base.Task.initialize_episode(self, physics)  # Not AntTask's: that draws the rest pose.
     else:
       super().initialize_episode(physics)
 
@@ -625,17 +293,17 @@ class Walk(_AntTask):
     return cos, sin
 
   def along_command(self, vx, vy, cos, sin):
-    return _along(vx, vy, cos, sin)
+    return ant_task.along(vx, vy, cos, sin)
 
   def reward(self, vx, vy, upright, cos, sin):
     """The reward (see the class) of walking at (vx, vy) along the heading (cos, sin)."""
-    forward, sideways = _along(vx, vy, cos, sin)
+    forward, sideways = ant_task.along(vx, vy, cos, sin)
     move, straight = self._move(forward), self._straight(sideways)
     reward = _upright(upright) * (1 + 4 * move * straight) / 5
     return self._fallen(upright, reward) if self._fall_cost else reward
 
 
-class Goto(_AntTask):
+class Goto(ant_task.AntTask):
   """Walk to a goal point and stop there.
 
   reward = upright * (proximity + arrived * still + (1 - arrived) * approach) / 2, where
@@ -712,7 +380,7 @@ class Goto(_AntTask):
     xp = rewards.functions(vx)
     distance = xp.hypot(gx, gy)
     distance = xp.where(distance > 0, distance, 1.0)
-    return _along(vx, vy, gx / distance, gy / distance)
+    return ant_task.along(vx, vy, gx / distance, gy / distance)
 
   def success(self, physics):
     """Whether the torso is within the goal radius (success when true at the episode's end)."""
@@ -730,7 +398,7 @@ class Goto(_AntTask):
     return _upright(upright) * shaped / 2
 
 
-class Joystick(_AntTask):
+class Joystick(ant_task.AntTask):
   """Follow a velocity command on the plane that changes at random times.
 
   Every `change_interval` seconds on average (exponentially distributed, as in MuJoCo Playground's
@@ -793,7 +461,7 @@ class Joystick(_AntTask):
                            full_speed_probability=full_speed_probability, push_speed=push_speed,
                            push_interval=push_interval)
     self._configure(**self._arguments)
-    self._stages = arguments.curriculum_stages(curriculum, CURRICULA, _STAGE_ARGUMENTS)
+    self._stages = arguments.curriculum_stages(curriculum)
     for index in range(len(self._stages)):  # Every stage is checked now, not when it comes.
       self.set_stage(index)
     self.set_stage(0)
@@ -918,26 +586,19 @@ class Joystick(_AntTask):
     """Speed along the command and across it; for a standing command, 0 and the whole speed."""
     del x, y, speed, drift
     xp = rewards.functions(vx)
-    along, across = _along(vx, vy, ux, uy)
+    along, across = ant_task.along(vx, vy, ux, uy)
     return xp.where(moving, along, 0.0), xp.where(moving, across, xp.hypot(vx, vy))
 
   def reward(self, vx, vy, upright, x, y, moving, speed, ux, uy, drift):
     """The reward (see the class) of moving at (vx, vy) under the command (x, y)."""
     del x, y
     xp = rewards.functions(vx)
-    along, across = _along(vx, vy, ux, uy)
+    along, across = ant_task.along(vx, vy, ux, uy)
     move = rewards.linear(along, (speed, speed), speed, value_at_margin=0.0)
     straight = rewards.gaussian(across, (0.0, 0.0), drift, value_at_margin=0.1)
     track = xp.where(moving, move * straight, self._still(xp.hypot(vx, vy)))
     reward = _upright(upright) * (1 + 4 * track) / 5
     return self._fallen(upright, reward) if self._fall_cost else reward
-
-
-def curriculum_stage(curriculum, steps):
-  """The index of the stage of `curriculum` (as the joystick takes it) that a run is on after
-  `steps` control steps: the last one that has started; 0 without a curriculum."""
-  stages = arguments.curriculum_stages(curriculum, CURRICULA, _STAGE_ARGUMENTS)
-  return max([i for i, (start, _) in enumerate(stages) if start <= steps], default=0)
 
 
 def rollout_fallen(qpos):

@@ -1,4 +1,4 @@
-"""Checks of the Locogen Ant tasks' arguments (locogen_ant.py), each refusing a bad one by name.
+"""The Locogen Ant tasks' arguments (locogen_ant.py): their checks, and the joystick's curricula.
 
 Every check raises ValueError naming the argument, before a task is built, so that a wrong
 argument fails where it is given rather than as NaN rewards or episodes that never end.
@@ -7,6 +7,23 @@ argument fails where it is given rather than as NaN rewards or episodes that nev
 import math
 
 import numpy as np
+
+# Named command curricula of the joystick task (its `curriculum` argument): stages of (the run's
+# control step it starts at, the task's arguments from then on, over the ones it was built with).
+# A training run moves its environments on (`Joystick.set_stage`) as its step count passes each
+# start. 'warm_start' begins with what a walker along a heading knows (full-speed commands whose
+# heading changes), then adds stands, lower speeds and reversals (the task's own distribution),
+# then, in the last third of a 30M-step run, kicks of 1 m/s every 2 s (compare's push row).
+CURRICULA = {
+    'warm_start': ((0, dict(stand_probability=0.0, full_speed_probability=1.0)),
+                   (2_000_000, {}),
+                   (20_000_000, dict(push_speed=1.0, push_interval=2.0))),
+    # warm_start's last stage from the first step: for a run that continues a command network.
+    'pushes': ((0, dict(push_speed=1.0, push_interval=2.0)),),
+}
+# The arguments a curriculum stage may set.
+STAGE_ARGUMENTS = ('change_interval', 'stand_probability', 'full_speed_probability',
+                   'push_speed', 'push_interval')
 
 
 def check_finite(name, value):
@@ -19,6 +36,19 @@ def check_finite(name, value):
 
 def _is_number(value):
   return np.ndim(value) == 0 and np.asarray(value).dtype.kind in 'iuf'
+
+
+def checked_action(action, size):
+  """The action (`size` real, finite numbers) as a list of floats."""
+  action = np.asarray(action)
+  if action.dtype.kind not in 'biuf':  # float64 conversion would drop an imaginary part.
+    raise ValueError(f'Action must be real numbers, got dtype {action.dtype}: {action!r}.')
+  if action.shape != (size,):
+    raise ValueError(f'Action must have shape ({size},), got {action.shape}.')
+  values = action.tolist()
+  if not all(map(math.isfinite, values)):  # 5x faster than numpy for 8 numbers.
+    raise ValueError(f'Action contains NaN or inf: {action!r}.')
+  return values
 
 
 def check_time_limit(time_limit):
@@ -120,15 +150,14 @@ def check_velocity(velocity, top_speed):
   return velocity, speed
 
 
-def curriculum_stages(curriculum, named, settable):
-  """The stages of a joystick `curriculum` (None, a name of `named`, or stages), checked: each
-  stage sets only the arguments in `settable`."""
+def curriculum_stages(curriculum):
+  """The stages of a joystick `curriculum` (None, a name of CURRICULA, or stages), checked."""
   if curriculum is None:
     return ()
   if isinstance(curriculum, str):
-    if curriculum not in named:
-      raise ValueError(f'Unknown curriculum {curriculum!r}; the named ones: {sorted(named)}.')
-    curriculum = named[curriculum]
+    if curriculum not in CURRICULA:
+      raise ValueError(f'Unknown curriculum {curriculum!r}; the CURRICULA ones: {sorted(CURRICULA)}.')
+    curriculum = CURRICULA[curriculum]
   try:
     stages = tuple((start, dict(arguments)) for start, arguments in curriculum)
   except (TypeError, ValueError):
@@ -140,8 +169,15 @@ def curriculum_stages(curriculum, named, settable):
     raise ValueError(f'A curriculum\'s stages start at rising whole step counts, the first at 0; '
                      f'got {starts}.')
   for start, arguments in stages:
-    unknown = sorted(set(arguments) - set(settable))
+    unknown = sorted(set(arguments) - set(STAGE_ARGUMENTS))
     if unknown:
       raise ValueError(f'The curriculum stage at step {start} sets {unknown}; a stage sets only '
-                       f'{list(settable)}.')
+                       f'{list(STAGE_ARGUMENTS)}.')
   return tuple((int(start), arguments) for start, arguments in stages)
+
+
+def curriculum_stage(curriculum, steps):
+  """The index of the stage of `curriculum` (as the joystick takes it) that a run is on after
+  `steps` control steps: the last one that has started; 0 without a curriculum."""
+  stages = curriculum_stages(curriculum)
+  return max([i for i, (start, _) in enumerate(stages) if start <= steps], default=0)

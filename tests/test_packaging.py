@@ -175,7 +175,7 @@ def _is_within(path, directory):
 def test_installed_package_loads_and_steps_every_task(installed):
   _, _, report = installed
   assert {task for _, task in report['tasks']} == _TASKS
-  assert report['model_physics'] == 'locogen_suite.locogen_ant'
+  assert report['model_physics'] == 'locogen_suite.ant_model'
 
 
 def test_installed_package_and_model_come_from_the_install_not_the_repo(installed):

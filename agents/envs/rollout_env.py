@@ -2,8 +2,9 @@
 
 `RolloutEnvironment` is a `vector_env.BatchedEnvironment` (the same stacked time steps, info,
 reset after LAST, action checks and errors) whose physics all live in one `mujoco.batch.Batch`:
-its thread pool steps every copy in C, and the task's vectorised twins (`rollout_observation`,
-`rollout_reward`, `rollout_command_velocity`, `locogen_ant.rollout_fallen`) turn the batch of
+its thread pool steps every copy in C, and the task's batched methods (`rollout_observation`,
+`rollout_reward`, `rollout_command_velocity`, `locogen_ant.rollout_fallen`: the task's one reward,
+command and command velocity, called on arrays) turn the batch of
 states into observations, rewards, terminations and the info in a few numpy calls. The workers
 do the same in Python, one environment at a time, across pipes.
 
@@ -21,7 +22,7 @@ simulation's state row, and its steps are bit-identical to `mj_step` on one MjDa
 
 `unsupported(environment, info)` says why a batch cannot be stepped so (None when it can):
 MuJoCo before 3.17 has no `mujoco.batch`; only the locogen_ant Walk, Goto and Joystick tasks
-have all the twins; and the info must be None or `environments.command_velocity`. Everything
+have the batched methods; and the info must be None or `environments.command_velocity`. Everything
 else keeps `BatchedEnvironment`. Joystick pushes are drawn by each environment's task
 (`draw_push`) before the batch steps, and added to its velocity row: the suite redoes the
 velocity stage after a kick, so both step the kicked state as mj_step does.
@@ -71,7 +72,7 @@ def unsupported(environment, info=None):
     return f'{type(environment).__name__} is not a dm_control control.Environment'
   task, physics = environment.task, environment.physics
   if type(task) not in _TASKS or type(physics) is not locogen_ant.Physics:  # pylint: disable=unidiomatic-typecheck
-    return f'{type(task).__name__} is not a locogen_ant task with vectorised twins'
+    return f'{type(task).__name__} is not a locogen_ant task with batched rollout_* methods'
   if task.visualize_reward:
     return 'visualize_reward colours the physics at every step'
   spec = environment.observation_spec()
@@ -80,7 +81,7 @@ def unsupported(environment, info=None):
                                np.zeros(2))):
     return 'its observations are not the task\'s (flat_observation?)'
   if info is not None and info not in _BATCHED_INFO:
-    return f'the info {getattr(info, "__name__", info)!r} has no batched twin'
+    return f'the info {getattr(info, "__name__", info)!r} has no batched version'
   return None
 
 

@@ -4,8 +4,7 @@ dm_control's SuiteTest (test_dm_control_conformance.py) already checks specs, re
 that the same seed gives the same trajectory; this file checks what is particular to the Ant.
 Reference values are computed here from raw mjData and the task docstrings, not from the
 Physics accessors under test. The joystick task, the start-state pools, walk's heading turns and
-the batched twins of the step functions have files of their own beside this one
-(test_locogen_ant_*.py).
+the rewards on batches of states have files of their own beside this one (test_locogen_ant_*.py).
 """
 
 import copy
@@ -261,7 +260,7 @@ def test_the_drift_margin_is_the_sideways_speed_at_which_the_straight_term_is_a_
   assert reward(0.0) == pytest.approx(1.0)
   assert reward(margin) == pytest.approx((1 + 4 * 0.1) / 5)
   assert reward(-margin / 2) == pytest.approx((1 + 4 * 0.1 ** 0.25) / 5)  # A gaussian in drift.
-  # The batched twin, which a MuJoCo batch and the planner score with, agrees.
+  # A batch of the state, as a MuJoCo batch and the planner score it, gets the same.
   physics = env.physics
   qpos, qvel = physics.data.qpos.copy(), physics.data.qvel.copy()
   batched = env.task.rollout_reward(qpos[None], qvel[None], physics.data.sensordata[None])

@@ -96,7 +96,7 @@ def test_tracking_earns_one_and_standing_never_meets_a_moving_command():
   assert 0.2 < env.task.get_reward(env.physics) < 0.8
 
 
-def test_rollout_twins_equal_the_step_functions_under_changing_commands():
+def test_one_state_and_a_batch_of_it_get_the_same_reward_under_changing_commands():
   env = _env(seed=2)
   rng = np.random.default_rng(0)
   env.reset()

@@ -76,7 +76,7 @@ def test_rollout_observation_equals_get_observation(task, kwargs):
 
 
 @pytest.mark.parametrize('task', ['walk', 'joystick', 'goto'])
-def test_twins_score_each_state_with_its_own_command(task):
+def test_a_batch_scores_each_state_with_its_own_command(task):
   envs = [locogen_suite.load('locogen_ant', task, task_kwargs={'random': i, 'fall_cost': 1.0}
                              if task != 'goto' else {'random': i}) for i in range(10)]
   rng = np.random.default_rng(0)

@@ -163,8 +163,8 @@ def _other_info(env):
 @needs_batch
 @pytest.mark.parametrize('make,info,reason', [
     (_flat, None, 'observations'),
-    (lambda index: dm_suite.load('cartpole', 'balance'), None, 'twins'),
-    (_factory('walk'), _other_info, "'_other_info' has no batched twin")])
+    (lambda index: dm_suite.load('cartpole', 'balance'), None, 'batched rollout_'),
+    (_factory('walk'), _other_info, "'_other_info' has no batched version")])
 def test_what_it_cannot_step_is_said(make, info, reason):
   assert reason in rollout_env.unsupported(make(0), info)
   with pytest.raises(ValueError, match=reason):
@@ -201,7 +201,7 @@ def test_pushes_and_curriculum_stages_step_as_the_suite_does():
   assert kicked > 20  # About 3 * 80 / 4 kicks came, and each stepped as the suite's.
 
 
-def test_the_batched_twin_turns_and_scores_as_the_suite_does():
+def test_the_batch_turns_and_scores_as_the_suite_does():
   make = functools.partial(environments.make_environment, 'locogen_ant', 'walk',
                            {'change_interval': 0.3}, 0)
   assert rollout_env.unsupported(make(0), environments.command_velocity) is None

@@ -1,5 +1,5 @@
 """agents/planning/planner.py, the sampling-based planner: its rollouts are env.step, its costs
-the tasks' rewards (whose batched twins tests/locogen_suite/test_locogen_ant_rollouts.py checks).
+the tasks' rewards (which tests/locogen_suite/test_locogen_ant_rollouts.py checks on one state and on batches).
 """
 
 from dm_control import suite
@@ -235,7 +235,7 @@ _NO_COSTS = dict(fall_cost=0.0, control_cost=0.0, upright_cost=0.0, distance_cos
 
 def _scored_by_the_env(env, states, goal):
   """Each rollout state's reward, torso upright and distance to `goal`, read off the env's own
-  Physics and task (not the batched twins the planner uses)."""
+  Physics and task (not the batched rollout_* methods the planner uses)."""
   physics = env.physics
   rewards, uprights, distances = np.zeros(states.shape[:2]), np.zeros(states.shape[:2]), \
       np.zeros(states.shape[:2])
