@@ -27,6 +27,7 @@ import dataclasses
 from importlib import metadata
 import platform
 import statistics
+import sys
 import time
 
 from absl import app
@@ -35,6 +36,8 @@ from dm_control import suite
 import mujoco
 import numpy as np
 
+# This checkout's suite, not whichever one the venv installed (a worktree's, say).
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import locogen_suite
 
 _REFERENCE_TASKS = ('quadruped:walk', 'cartpole:swingup', 'point_mass:easy', 'gymnasium:Ant-v5')

@@ -32,6 +32,8 @@ from dm_control import suite
 from dm_control.rl import control
 import numpy as np
 
+# This checkout's suite, not whichever one the venv installed (a worktree's, say).
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import locogen_suite
 
 _STEPS = flags.DEFINE_integer('steps', 1_000_000, 'Environment steps in all, over all tasks.')
