@@ -29,7 +29,7 @@ class _SigmoidTanhFunction(torch.autograd.Function):
   @staticmethod
   def backward(ctx, grad):
     y, = ctx.saved_tensors
-    return grad * (1 - y * y)
+    return torch.ops.aten.tanh_backward(grad, y)  # One fused kernel, as nn.Tanh's own.
 
 
 class Tanh(nn.Module):
