@@ -47,6 +47,8 @@ def steps_per_second(checkout, workdir):
 def main(argv):
   del argv
   checkouts = [os.path.abspath(c) for c in FLAGS.checkouts]
+  # Printed as given, so a saved printout names no folder of this machine.
+  names = dict(zip(checkouts, FLAGS.checkouts))
   print(f'PPO on locogen_ant:{FLAGS.task}, {FLAGS.num_steps:,} steps a run, '
         f'{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}')
   rates = {c: [] for c in checkouts}
@@ -55,12 +57,12 @@ def main(argv):
       for number, checkout in enumerate(checkouts):
         workdir = os.path.join(scratch, f'{round_number}_{number}')
         rates[checkout].append(steps_per_second(checkout, workdir))
-        print(f'  round {round_number}: {checkout}: {rates[checkout][-1]:,.0f} steps/s',
+        print(f'  round {round_number}: {names[checkout]}: {rates[checkout][-1]:,.0f} steps/s',
               flush=True)
   baseline = float(np.median(rates[checkouts[0]]))
   for checkout in checkouts:
     median = float(np.median(rates[checkout]))
-    print(f'{checkout}: median {median:,.0f} steps/s, {median / baseline:.2f}x the first')
+    print(f'{names[checkout]}: median {median:,.0f} steps/s, {median / baseline:.2f}x the first')
   print(f'load average at the end {os.getloadavg()[0]:.2f}')
 
 
