@@ -9,12 +9,9 @@ An episode has reached speed once its speed along the task's heading, averaged o
 reaches --min_speed. --per_episode states are then drawn at random steps after that, leaving out
 the last second before a fall, when the ant is already going down.
 
-The pool is a compressed .npz, written atomically, that loads with `allow_pickle=False`:
-  qpos [N, 15], qvel [N, 14]: the states (float64), with the torso moved to x = y = 0, since
-    nothing a walk task observes or rewards depends on where it is: starts stay at the origin;
-  source [N]: index into sources [K], the policies' names;
-  heading [N]: the world heading (radians) the policy walked along;
-  time [N], speed [N]: seconds into its episode, and the 0.5 s mean speed along the heading there.
+The pool is written atomically in the format of locogen_suite/start_states.py (`save`, `read`),
+with the torso moved to x = y = 0, since nothing a walk task observes or rewards depends on where
+it is: starts stay at the origin.
 Walk tasks start from it with task_kwargs={'start_states': PATH, 'start_probability': 0.5}
 (locogen_suite.locogen_ant.Walk, which sets each state exactly as recorded).
 """
@@ -35,8 +32,7 @@ from agents import policies
 from agents.policies import primitives
 from agents.utils import files
 import locogen_suite
-from locogen_suite import array_files
-from locogen_suite import locogen_ant
+from locogen_suite import start_states
 
 _SPEED_WINDOW = 0.5  # Seconds over which the speed that counts as reached is averaged.
 _BEFORE_FALL = 1.0  # Seconds before a fall from which no state is kept: the ant is going down.
@@ -101,21 +97,6 @@ def record(policy_paths, episodes=10, seconds=4.0, per_episode=3, min_speed=1.5,
   return pool
 
 
-def save(path, pool):
-  """Writes `pool` ({key: array}) to `path` as a compressed .npz, atomically."""
-  locogen_ant.load_start_states(pool)  # Refuses a pool the tasks would refuse.
-  with files.atomic_path(path) as temporary:
-    with open(temporary, 'wb') as f:  # A file object: numpy adds no '.npz' to its name.
-      np.savez_compressed(f, **pool)
-
-
-def load(path):
-  """Reads a pool written by `save` as {key: array}, unpickling nothing; its states are checked
-  as the tasks check them."""
-  locogen_ant.load_start_states(path)
-  return array_files.load(path)  # Every array's header checked before its data is read.
-
-
 FLAGS = flags.FLAGS
 
 
@@ -132,7 +113,8 @@ def main(argv):
                   FLAGS.seed, FLAGS.domain)
   except ValueError as e:  # A CheckpointError is a ValueError too.
     sys.exit(f'error: {e}')
-  save(FLAGS.out, pool)
+  with files.atomic_path(FLAGS.out) as temporary:  # Nothing half-written is left at --out.
+    start_states.save(temporary, pool)
   print(f'{len(pool["qpos"])} start states from {len(paths)} policies: {FLAGS.out}')
 
 

@@ -10,12 +10,12 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from agents import start_states  # pylint: disable=g-import-not-at-top
+from locogen_suite import start_states  # pylint: disable=g-import-not-at-top
 
 OPPOSITE = {'walk_pos_x': 'walk_neg_x', 'walk_neg_x': 'walk_pos_x',
             'walk_pos_y': 'walk_neg_y', 'walk_neg_y': 'walk_pos_y'}
 
-pool = start_states.load(sys.argv[1])
+pool = start_states.read(sys.argv[1])
 sources = list(pool['sources'])
 os.makedirs(sys.argv[2], exist_ok=True)
 for task in sources:

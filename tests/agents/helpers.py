@@ -18,6 +18,7 @@ from agents.envs import observations
 from agents.methods import takeover
 from agents.policies import primitives
 import locogen_suite
+from locogen_suite import start_states as start_state_pools
 from tests import fake_envs
 from tests import helpers
 
@@ -108,7 +109,7 @@ def pool_file(tmp_path_factory):
   pool = start_states.record(paths, episodes=2, seconds=2.0, per_episode=3, min_speed=1.0,
                              progress=lambda line: None)
   path = str(tmp_path_factory.mktemp('pool') / 'pool.npz')
-  start_states.save(path, pool)
+  start_state_pools.save(path, pool)
   return path, pool
 
 

@@ -5,9 +5,10 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
-from agents import start_states
 import locogen_suite
+from locogen_suite import start_states as start_state_pools
 from tests import helpers
 from tests.agents.helpers import RECORDED as _RECORDED
 from tests.agents.helpers import pool_file  # pylint: disable=unused-import
@@ -17,7 +18,7 @@ ROOT = helpers.REPO
 
 def test_the_pool_round_trips(pool_file):
   path, pool = pool_file
-  loaded = start_states.load(path)
+  loaded = start_state_pools.read(path)
   assert sorted(loaded) == sorted(pool)
   for key, array in pool.items():
     np.testing.assert_array_equal(loaded[key], array)
@@ -48,4 +49,13 @@ def test_the_recorder_command_line_writes_a_pool(tmp_path):
               '--seconds=1.5', '--min_speed=0.5', '--per_episode=2')
   assert done.returncode == 0, done.stderr
   assert '[1/1] walk_pos_x: 2 states' in done.stdout
-  assert start_states.load(out)['qpos'].shape == (2, 15)
+  assert start_state_pools.read(out)['qpos'].shape == (2, 15)
+
+
+def test_the_pool_format_refuses_what_the_tasks_refuse(tmp_path, pool_file):
+  _, pool = pool_file
+  bad = dict(pool, qpos=pool['qpos'] * 2)  # The torso's quaternion is no longer a unit one.
+  with pytest.raises(ValueError, match='unit norm'):
+    start_state_pools.save(str(tmp_path / 'bad.npz'), bad)
+  with pytest.raises(ValueError, match='this Ant has nq=16'):
+    start_state_pools.save(str(tmp_path / 'bad.npz'), pool, nq=16, nv=14)
