@@ -95,7 +95,7 @@ flags.DEFINE_bool('overlap', _DEFAULTS.overlap, 'On-policy agents: the learner u
                   'one rollout while the actor collects the next, at a policy lag of one update '
                   '(agent.OverlappingAgent).')
 flags.DEFINE_string('start_states', None, 'Walk tasks: a pool of start states (.npz, from '
-                    'agents/start_states.py) that episodes start from with --start_probability.')
+                    'agents/tools/start_states.py) that episodes start from with --start_probability.')
 flags.DEFINE_float('start_probability', 0.5, 'With --start_states: the share of episodes that '
                    'start from the pool.', lower_bound=0.0, upper_bound=1.0)
 flags.DEFINE_float('fall_cost', 0.0, 'Walk and joystick tasks: the reward of the step that '

@@ -5,7 +5,7 @@ r"""The learning curve of a joystick run on goto: success, speed and falls again
 
 --snapshots holds copies of a run's policy.pt taken while it trained, each named
 policy_uUPDATES_WALLs.pt (benchmarks/snapshot.sh names them so). Each is driven on goto through
-`policies.GoalVelocity` (agents/command_to_goto.py) and run on compare's rows `train` (--episodes
+`policies.GoalVelocity` (`policies.save_goal_velocity`) and run on compare's rows `train` (--episodes
 goals), `headings` and `stand` (one episode per heading), the same seeded episodes for every
 snapshot. It writes OUT.json and OUT.png: goto success, mean heading speed, the stand rate and
 the fall rate over the three rows, against environment steps and against wall time; with
@@ -26,7 +26,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
-from agents import command_to_goto
+from agents import policies
 from agents.comparison import runner
 from agents.utils import files
 
@@ -47,7 +47,7 @@ def _point(args):
   path, episodes = args
   with tempfile.TemporaryDirectory() as folder:
     goto = os.path.join(folder, 'goto.pt')
-    command_to_goto.write(path, goto)
+    policies.save_goal_velocity(path, goto)
     train, _ = runner.run_row(goto, 'train', episodes, seed=0)
     headings, _ = runner.run_row(goto, 'headings', 24, seed=0)
     stand, _ = runner.run_row(goto, 'stand', 24, seed=0)

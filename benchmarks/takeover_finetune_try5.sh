@@ -4,7 +4,7 @@
 # walk faster than the committed ones), per primitive only the other primitives' states with the
 # opposite one's twice (reversals fell most in try 4), 80% of episodes from it, fall cost 50.
 cd "$(dirname "$0")/.." && . .venv/bin/activate  # the repository root
-python agents/start_states.py --out=runs/takeover4_pool.npz --pretrained=runs/takeover4_pretrained \
+python agents/tools/start_states.py --out=runs/takeover4_pool.npz --pretrained=runs/takeover4_pretrained \
   --episodes=25 --per_episode=4 --seconds=4 --seed=0
 python benchmarks/takeover_pools.py runs/takeover4_pool.npz runs/takeover5_pools
 for task in walk_pos_x walk_neg_x walk_pos_y walk_neg_y; do

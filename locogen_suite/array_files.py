@@ -19,7 +19,7 @@ import numpy as np
 # one 391); a million are 232 MB of qpos and qvel as float64, which load_start_states reads at
 # a peak of 565 MB for the whole process.
 MAX_START_STATES = 1_000_000
-# A pool's arrays, all together: agents/start_states.py writes 264 bytes a state (qpos, qvel,
+# A pool's arrays, all together: agents/tools/start_states.py writes 264 bytes a state (qpos, qvel,
 # source, heading, time, speed), so 512 leaves room and still bounds a wide array.
 MAX_POOL_BYTES = 512 * MAX_START_STATES
 _NPY_MAGIC = b'\x93NUMPY'

@@ -14,12 +14,11 @@ advantages are not a fresh critic's noise; and the fast recipe's small steps (25
 
 The run writes `policy.pt` (the joystick policy, which walks the walk tasks unchanged) and, beside
 it, `goto.pt`: the same network on goto through `policies.GoalVelocity`, commanded towards the
-goal and with a zero command inside its radius (`command_to_goto.write`).
+goal and with a zero command inside its radius (`policies.save_goal_velocity`).
 """
 
 import os
 
-from agents import command_to_goto
 from agents import policies
 from agents.experiments import overrides
 from agents.experiments.builder import Builder
@@ -57,7 +56,7 @@ def builder(config):
 
   def save_policy(path, policy, metadata):
     policies.save_policy(path, policy, metadata)
-    command_to_goto.write(path, goto_file(path))
+    policies.save_goal_velocity(path, goto_file(path))
 
   def stage_at(steps):
     return locogen_ant.curriculum_stage(task_kwargs['curriculum'], steps)

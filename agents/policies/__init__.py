@@ -14,10 +14,11 @@
 
 from agents.policies.building import MAX_HIDDEN_LAYERS, MAX_PARAMETERS, build, network_config
 from agents.policies.fields import field, is_count, is_dict, is_number
-from agents.policies.file_format import (FORMAT, GAUSSIAN, MAX_PRIMITIVES, VERSION,
+from agents.policies.file_format import (FORMAT, GAUSSIAN, MAX_PRIMITIVES, SLOW_DISTANCE, VERSION,
                                          load_network_policy, load_policy, load_references,
                                          primitive_paths, references, save, save_fixed_heading,
-                                         save_network_policy, save_policy, sha256)
+                                         save_goal_velocity, save_network_policy, save_policy,
+                                         sha256)
 from agents.policies.pretrained import resolve
 from agents.policies.wrappers import (FixedHeading, GoalVelocity, PolicyFunction, PREVIOUS_ACTION,
                                       PreviousAction, StopAtGoal, network_of, without_fixed_heading,

@@ -25,16 +25,19 @@ import os
 from agents import networks
 from agents.policies import building
 from agents.policies import kinds
+from agents.policies import pretrained
 from agents.policies.fields import field, is_dict, is_number
 from agents.policies.wrappers import (FixedHeading, GoalVelocity, PolicyFunction, PREVIOUS_ACTION,
-                                      PreviousAction, StopAtGoal)
+                                      PreviousAction, StopAtGoal, wrappers)
 from agents.utils import checkpointing
 from agents.utils import files
+import locogen_suite
 
 FORMAT = 'locogen-policy'
 VERSION = 1
 GAUSSIAN = 'gaussian'
 MAX_PRIMITIVES = 16  # References in one file, each loaded; the selector and steer have 4.
+SLOW_DISTANCE = 2.0  # Metres: a goal-velocity controller's full speed beyond (goto's carrot rows).
 
 
 def save(path, kind, **contents):
@@ -64,6 +67,37 @@ def save_fixed_heading(path, policy, heading, metadata=None):
   """Writes a GaussianPolicy that walks along a unit heading command as a primitive: it is run
   through `FixedHeading`, always commanded along the world `heading` (radians)."""
   save_policy(path, policy, dict(metadata or {}, command='fixed_heading', heading=float(heading)))
+
+
+def save_goal_velocity(source, path, slow_distance=SLOW_DISTANCE,
+                       radius=locogen_suite.GOAL_RADIUS):
+  """Writes the velocity-command policy file `source` (a joystick run's) to `path` as a goto
+  controller: the network unchanged, run through `GoalVelocity`, commanded towards the goal at
+  full speed, slower within `slow_distance` metres, and with a zero command within `radius`.
+
+  Raises:
+    CheckpointError: If `source` is not a plain policy file of a velocity-command task.
+    ValueError: If `slow_distance` or `radius` is not a positive number.
+  """
+  for name, value in (('slow_distance', slow_distance), ('radius', radius)):
+    if not is_number(value) or value <= 0:
+      raise ValueError(f'{name} must be a positive number of metres, got {value!r}.')
+  source = pretrained.resolve(source)
+  policy = load_policy(source)  # Every field checked, as for any policy file.
+  if not isinstance(policy, PolicyFunction):
+    raise checkpointing.CheckpointError(
+        f'{source!r} already runs through {wrappers(policy)}; give the plain policy '
+        f'file of a joystick run.')
+  task = policy.metadata.get('task')
+  if 'command' not in policy.obs_keys or task != 'joystick':
+    raise checkpointing.CheckpointError(
+        f'{source!r} was trained on {task!r}; a goto controller by velocity needs a policy of '
+        f'the joystick task, which reads a velocity command.')
+  state = checkpointing.load(source)
+  metadata = dict(state['metadata'], command='goal_velocity', stop_radius=float(radius),
+                  slow_distance=float(slow_distance))
+  save(path, state['kind'], network_config=state['network_config'],
+       state_dict=state['state_dict'], metadata=metadata)
 
 
 def sha256(path):

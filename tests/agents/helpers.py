@@ -12,7 +12,7 @@ import torch
 
 from agents import networks
 from agents import policies
-from agents import start_states
+from agents.tools import start_states
 from agents.adders import replay
 from agents.envs import observations
 from agents.methods import takeover

@@ -1,7 +1,7 @@
 """locogen_suite/locogen_ant.py's joystick task: a velocity command that changes mid-episode.
 
 What drives goto with it is tested beside its own modules: policies.GoalVelocity in
-tests/agents/policies/test_wrappers.py, command_to_goto in tests/agents/test_command_to_goto.py.
+tests/agents/policies/test_wrappers.py, command_to_goto in tests/agents/tools/test_command_to_goto.py.
 """
 
 import math

@@ -1,4 +1,4 @@
-"""agents/start_states.py: the pool of start states it records, and its command line."""
+"""agents/tools/start_states.py: the pool of start states it records, and its command line."""
 
 import os
 import subprocess
@@ -45,8 +45,8 @@ def _run(*args):
 
 def test_the_recorder_command_line_writes_a_pool(tmp_path):
   out = str(tmp_path / 'pool.npz')
-  done = _run('agents/start_states.py', f'--out={out}', '--policies=walk_pos_x', '--episodes=1',
-              '--seconds=1.5', '--min_speed=0.5', '--per_episode=2')
+  done = _run('agents/tools/start_states.py', f'--out={out}', '--policies=walk_pos_x',
+              '--episodes=1', '--seconds=1.5', '--min_speed=0.5', '--per_episode=2')
   assert done.returncode == 0, done.stderr
   assert '[1/1] walk_pos_x: 2 states' in done.stdout
   assert start_state_pools.read(out)['qpos'].shape == (2, 15)

@@ -1,6 +1,6 @@
 r"""Records a pool of start states: full physics states of policies walking at speed.
 
-  python agents/start_states.py --out=start_states.npz [--policies=walk_pos_x,walk_neg_x,...]
+  python -m agents.tools.start_states --out=start_states.npz [--policies=walk_pos_x,walk_neg_x,...]
       [--episodes=10] [--seconds=4] [--per_episode=3] [--min_speed=1.5] [--seed=0]
 
 Each policy (a policy file or a pretrained name; by default the four primitives) runs
@@ -21,7 +21,7 @@ import sys
 import time
 
 if __package__ in (None, ''):  # Run as a script: make the repository's packages importable.
-  sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+  sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
@@ -122,8 +122,8 @@ if __name__ == '__main__':
   flags.DEFINE_string('out', None, 'The pool file to write (.npz).', required=True)
   flags.DEFINE_list('policies', None, 'Policy files or pretrained names to record; default the '
                     'four primitives in --pretrained.')
-  flags.DEFINE_string('pretrained', os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                                 'pretrained'), 'Folder of the primitives.')
+  flags.DEFINE_string('pretrained', os.path.join(os.path.dirname(os.path.dirname(
+      os.path.abspath(__file__))), 'pretrained'), 'Folder of the primitives.')
   flags.DEFINE_string('domain', 'locogen_ant', 'Domain of the walk tasks.')
   flags.DEFINE_integer('episodes', 10, 'Episodes per policy.', lower_bound=1)
   flags.DEFINE_float('seconds', 4.0, 'Length of each episode (s).', lower_bound=0.1)
