@@ -38,7 +38,7 @@ from agents import registry
 from agents.comparison import controllers as comparison_controllers
 from agents.comparison import plots
 from agents.comparison import protocols
-from agents.comparison import runner
+from agents.comparison import measure
 from agents.comparison import switch
 from agents.policies import primitives
 from agents.utils import files
@@ -120,7 +120,7 @@ def main(argv):
   names = {m: _display_name(m, chosen[m], episodes[m]) for m in methods}
   logs = {m: chosen[m].metadata().get('training_log') for m in methods}
   paths = {m: chosen[m].source for m in methods}
-  store = runner.ResultStore(FLAGS.out, FLAGS.seed)
+  store = measure.ResultStore(FLAGS.out, FLAGS.seed)
   results = {m: {} for m in methods}
   records = {m: {} for m in methods}
   digests = {m: chosen[m].digest for m in methods}
@@ -136,16 +136,16 @@ def main(argv):
           for row in rows if row not in results[m]]
   started = time.time()
   with mp.get_context('spawn').Pool(FLAGS.workers) as pool:
-    for done, (method, row, metrics, recs) in enumerate(pool.imap_unordered(runner.job, jobs), 1):
+    for done, (method, row, metrics, recs) in enumerate(pool.imap_unordered(measure.job, jobs), 1):
       results[method][row] = metrics
       records[method][row] = recs
       print(f'[{done}/{len(jobs)}] {method:>16} {row:<9} success '
-            f'{runner.fmt(metrics.get("success_rate"), ".0%")}  '
+            f'{measure.fmt(metrics.get("success_rate"), ".0%")}  '
             f'falls {metrics["fall_rate"]:.0%}  ({time.time() - started:.0f} s)', flush=True)
       if len(results[method]) == len(rows):  # Saved at once: a killed run keeps it.
         store.save(method, paths[method], digests[method], episodes[method], results[method],
                    records[method])
-  costs = {m: runner.runtime_cost(chosen[m], domain=FLAGS.domain) for m in methods}
+  costs = {m: measure.runtime_cost(chosen[m], domain=FLAGS.domain) for m in methods}
   extra = {}
   try:
     primitive_paths = policies.primitive_paths(FLAGS.pretrained, primitives.PRIMITIVE_TASKS)
@@ -153,10 +153,10 @@ def main(argv):
     primitive_paths = None
   if primitive_paths:
     reference = next(iter(primitive_paths.values()))
-    extra['1 primitive, torch (load_policy)'] = runner.runtime_cost(reference, domain=FLAGS.domain)
-    extra.update(runner.stacking_costs(primitive_paths, domain=FLAGS.domain))
-  markdown = runner.table(results, costs, names)
-  best = runner.best_goto_controller(results, exclude=(PLANNER,))
+    extra['1 primitive, torch (load_policy)'] = measure.runtime_cost(reference, domain=FLAGS.domain)
+    extra.update(measure.stacking_costs(primitive_paths, domain=FLAGS.domain))
+  markdown = measure.table(results, costs, names)
+  best = measure.best_goto_controller(results, exclude=(PLANNER,))
   if best is not None:
     markdown += (f'\n\nBest learned goto controller (the fewest falls over the goto rows among '
                  f'those within 2 points of the best mean success over them): {names[best]}.')

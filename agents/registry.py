@@ -9,11 +9,11 @@ A method is one module in `agents/methods/` (or anywhere on the path) with:
   CONTROLLERS   {label: file name}: its committed controllers, which compare.py runs when the
                 file is in --pretrained;
   builder(config) -> experiments.builder.Builder, for a learning method: its learner and adder,
-                actor and policy file, which `experiments.training.train` runs; or
+                actor and policy file, which `experiments.training.run_builder` runs; or
   Learner       for a phased method, an `experiments.phased.Learner`: its phases and what one
-                does, which `experiments.phased.train` runs (restore, progress, logs,
+                does, which `experiments.phased.run_phases` runs (restore, progress, logs,
                 checkpoints, the policy file); or, for a method with a procedure of its own,
-  train(config, run, progress) -> the path of the policy file it wrote;
+  procedure(config, run, progress) -> the path of the policy file it wrote;
 and optionally FINE_TUNES = True where its runs can start from --init_policy, OVERLAPS = True
 where its learner can update while its actor collects (--overlap), RAY = True where its
 phased Learner runs on Ray actors with --actors=ray (a builder's environments always can), and
@@ -66,8 +66,8 @@ def methods():
     for module_name in _module_names():
       module = importlib.import_module(module_name)
       missing = [attribute for attribute in _REQUIRED if not hasattr(module, attribute)]
-      if not any(hasattr(module, entry) for entry in ('builder', 'Learner', 'train')):
-        missing.append('builder, Learner or train')
+      if not any(hasattr(module, entry) for entry in ('builder', 'Learner', 'procedure')):
+        missing.append('builder, Learner or procedure')
       if missing:
         raise ImportError(f'Method module {module_name} lacks {missing}; see '
                           'agents/registry.py.')

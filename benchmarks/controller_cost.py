@@ -3,7 +3,7 @@ r"""A controller's cost per control step against the planner's, measured in the 
   python benchmarks/controller_cost.py [--policies=goto_distilled,walk_takeover] [--repeats=3]
 
 Times each policy file (by name in agents/pretrained/ or by path) and the planner at its
-defaults on goto, as compare.py's cost column does (`comparison.runner.runtime_cost`: a network
+defaults on goto, as compare.py's cost column does (`comparison.measure.runtime_cost`: a network
 on 2,000 recorded time steps, the planner over the 100 steps of an episode it drives), taking
 turns for --repeats rounds, so that load on the shared cores falls on both. Prints the median
 microseconds per step of each and its share of the planner's (issue 21's target: at most 1/100).
@@ -20,7 +20,7 @@ from absl import flags
 
 from agents import policies
 from agents.comparison import controllers
-from agents.comparison import runner
+from agents.comparison import measure
 
 flags.DEFINE_list('policies', ['goto_distilled'], 'Policy files: names in agents/pretrained/ '
                   'or paths.')
@@ -35,8 +35,8 @@ def main(argv):
   times = {name: [] for name in [*named, 'planner']}
   for _ in range(FLAGS.repeats):
     for name, controller in named.items():
-      times[name].append(runner.runtime_cost(controller))
-    times['planner'].append(runner.runtime_cost(planner))
+      times[name].append(measure.runtime_cost(controller))
+    times['planner'].append(measure.runtime_cost(planner))
   base = statistics.median(times['planner'])
   print(f'{"controller":24s} {"us/step":>9s} {"share of the planner":>21s}')
   for name, values in times.items():

@@ -3,7 +3,7 @@ r"""compare.py's goto rows for several policy files, such as the rounds of one r
   python benchmarks/goto_rows.py --policies=runs/goto_distilled_s0/policy_round*.pt \
       [--rows=train,far,compass,moving] [--episodes=100] [--seed=1] [--out=rows.json]
 
-The same seeded episodes as compare.py (`comparison.runner.run_row`) for every file, on
+The same seeded episodes as compare.py (`comparison.measure.run_row`) for every file, on
 --workers processes. Choosing among a run's rounds on --seed=1 leaves compare.py's seed-0
 episodes as a test they were not chosen on. Prints success per row and the fall rate over all
 the rows' episodes, and writes them to --out (JSON) if given.
@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
-from agents.comparison import runner
+from agents.comparison import measure
 from agents.utils import files
 from agents.utils import repository
 
@@ -35,7 +35,7 @@ FLAGS = flags.FLAGS
 
 def _row(args):
   path, row, episodes, seed = args
-  metrics, _ = runner.run_row(path, row, episodes, seed)
+  metrics, _ = measure.run_row(path, row, episodes, seed)
   return path, row, metrics
 
 

@@ -27,7 +27,7 @@ from absl import app  # pylint: disable=g-import-not-at-top
 from absl import flags
 
 from agents import policies
-from agents.comparison import runner
+from agents.comparison import measure
 from agents.utils import files
 
 flags.DEFINE_string('snapshots', None, 'Folder of policy_uUPDATES_WALLs.pt files.', required=True)
@@ -48,9 +48,9 @@ def _point(args):
   with tempfile.TemporaryDirectory() as folder:
     goto = os.path.join(folder, 'goto.pt')
     policies.save_goal_velocity(path, goto)
-    train, _ = runner.run_row(goto, 'train', episodes, seed=0)
-    headings, _ = runner.run_row(goto, 'headings', 24, seed=0)
-    stand, _ = runner.run_row(goto, 'stand', 24, seed=0)
+    train, _ = measure.run_row(goto, 'train', episodes, seed=0)
+    headings, _ = measure.run_row(goto, 'headings', 24, seed=0)
+    stand, _ = measure.run_row(goto, 'stand', 24, seed=0)
   rows = (train, headings, stand)
   falls = sum(r['fall_rate'] * r['episodes'] for r in rows) / sum(r['episodes'] for r in rows)
   return {'success': train['success_rate'], 'heading_speed': headings['mean_speed'],

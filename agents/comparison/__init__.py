@@ -1,1 +1,2 @@
-"""compare.py's parts: the protocols as data, the runner with its cache and table, the plots."""
+"""compare.py's parts: the protocols as data, the measuring of rows with its cache and table, the
+plots and the switch protocol."""

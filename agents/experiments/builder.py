@@ -1,12 +1,12 @@
 """`Builder`: what a learning method makes for a run, after Acme's builders.
 
 A learning method declares `builder(config) -> Builder`: its learner and adder, its actor, its
-environments where they are not the run's own task, and its policy file. `training.train` puts
-the parts together the same way for every such method: the batched environments, the network
-of the task's observations, the learner, the loop with its checkpoints and logs, the policy
-file. A phased method (block_alternate's cycles, distill's planner labels) declares a
-`phased.Learner` instead, which `phased.train` runs; steer, which learns nothing, declares
-`train(config, run, progress)`.
+environments where they are not the run's own task, and its policy file. `training.run_builder`
+puts the parts together the same way for every such method: the batched environments, the
+network of the task's observations, the learner, the loop with its checkpoints and logs, the
+policy file. A phased method (block_alternate's cycles, distill's planner labels) declares a
+`phased.Learner` instead, which `phased.run_phases` runs; steer, which learns nothing, declares
+`procedure(config, run, progress)`.
 """
 
 import dataclasses

@@ -90,7 +90,7 @@ def _fraction(value):
   return isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral)
 
 
-def train(config, run, make_learner, progress=True):
+def run_phases(config, run, make_learner, progress=True):
   """Runs the phased learner `make_learner(config, run, resources)`; returns the policy file's
   path."""
   torch.set_num_threads(1)  # The environments' workers and the planner's threads get the cores.

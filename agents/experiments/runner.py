@@ -17,7 +17,7 @@ from agents.utils import files
 EVAL = 'eval.json'  # In the workdir: the final evaluation's metrics.
 
 
-def evaluate(config, policy_path):
+def final_evaluation(config, policy_path):
   """The evaluation a run ends with; writes its metrics to WORKDIR/eval.json and returns them.
 
   `eval_episodes` deterministic episodes of the plain task (no `task_kwargs`: no start states,
@@ -31,9 +31,9 @@ def evaluate(config, policy_path):
 
 
 def train(config, progress=True):
-  """Trains, then evaluates (`evaluate`, unless `eval_episodes` is 0); returns the path of the
-  saved policy. Resumes from the workdir's checkpoint. With `progress`, it prints the policy's
-  path and the evaluation's table."""
+  """Trains, then evaluates (`final_evaluation`, unless `eval_episodes` is 0); returns the
+  path of the saved policy. Resumes from the workdir's checkpoint. With `progress`, it prints the
+  policy's path and the evaluation's table."""
   check(config)
   method = registry.method(config.agent)
   config = resolved(config)
@@ -41,15 +41,15 @@ def train(config, progress=True):
   config = dataclasses.replace(config, workdir=workdir)
   with run_directory.RunDirectory(workdir, config.resume) as run:
     if hasattr(method, 'builder'):  # A learning method: the shared loop runs its parts.
-      policy_path = training.train(config, run, method.builder(config), progress)
+      policy_path = training.run_builder(config, run, method.builder(config), progress)
     elif hasattr(method, 'Learner'):  # A phased method: the shared procedure runs its phases.
-      policy_path = phased.train(config, run, method.Learner, progress)
+      policy_path = phased.run_phases(config, run, method.Learner, progress)
     else:  # A method with a procedure of its own (steer, which learns nothing).
-      policy_path = method.train(config, run, progress)
+      policy_path = method.procedure(config, run, progress)
   if progress:
     print(f'policy: {policy_path}')
   if config.eval_episodes:
-    metrics = evaluate(config, policy_path)
+    metrics = final_evaluation(config, policy_path)
     if progress:
       print(episode.metrics_table(
           metrics, f'evaluation (deterministic, {config.eval_episodes} episodes):'))

@@ -1,7 +1,7 @@
 """What every learning method's run shares: batched environments, the loop, checkpoints and logs.
 
 A learning method's builder (`builder.Builder`) says how to make its learner, adder and actor;
-`train` makes them, and `run_loop` runs them in the environments until the step budget,
+`run_builder` makes them, and `run_loop` runs them in the environments until the step budget,
 checkpointing every `checkpoint_interval` seconds and at the end, logging episodes (and the
 progress bar) to episodes.csv and learner steps to learner.csv.
 
@@ -281,7 +281,7 @@ def on_policy_agent(learner, adder, action_spec, overlap=False, seed=0):
   return make_agent
 
 
-def train(config, run, builder, progress=True):
+def run_builder(config, run, builder, progress=True):
   """Trains the policy of a learning method's `builder` (a builder.Builder); returns the policy
   file's path."""
   if builder.task_kwargs is not None:

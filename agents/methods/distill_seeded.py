@@ -30,7 +30,7 @@ import torch
 
 from agents import networks
 from agents import policies
-from agents.comparison import runner as comparison
+from agents.comparison import measure
 from agents.experiments import overrides
 from agents.experiments import phased
 from agents.learners import regression
@@ -165,7 +165,7 @@ class Learner(phased.Learner):
 
   def _moving(self, path):
     """The network's success and falls on compare's moving-goal protocol."""
-    metrics, _ = comparison.run_row(path, 'moving', self.settings.eval_episodes,
+    metrics, _ = measure.run_row(path, 'moving', self.settings.eval_episodes,
                                     seed=self.config.seed + 1000, domain=self.config.domain)
     return {'moving_success': metrics['success_rate'], 'moving_falls': metrics['fall_rate']}
 

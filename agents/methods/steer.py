@@ -16,7 +16,7 @@ PRESET = {}
 CONTROLLERS = {'steer': 'goto_steer.pt'}
 
 
-def train(config, run, progress=True):
+def procedure(config, run, progress=True):
   """Nothing to learn: writes the controller's file, with the goto task's goal radius."""
   del progress
   facts = environments.task_facts(config.domain, 'goto')

@@ -42,7 +42,7 @@ _TOY_METHOD = textwrap.dedent('''
     policies.kinds.register('toy', load)
 
 
-    def train(config, run, progress=True):
+    def procedure(config, run, progress=True):
       policies.save(run.policy_path, 'toy', metadata={'task': config.task, 'agent': NAME})
       return run.policy_path
 ''')
@@ -87,7 +87,8 @@ def test_every_registered_method_declares_its_interface():
   for name, module in registry.methods().items():
     assert module.NAME == name
     # A learning method's builder, a phased method's Learner, or a procedure of its own: one.
-    entries = [callable(getattr(module, entry, None)) for entry in ('builder', 'Learner', 'train')]
+    entries = [callable(getattr(module, entry, None))
+               for entry in ('builder', 'Learner', 'procedure')]
     assert sum(entries) == 1, name
     if entries[1]:
       assert issubclass(module.Learner, phased.Learner), name

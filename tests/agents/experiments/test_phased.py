@@ -50,7 +50,7 @@ def _train(workdir, resume=False, **kwargs):
   opened = []
   with run_directory.RunDirectory(str(workdir), resume) as run:
     try:
-      phased.train(config, run, lambda c, r, resources: Counting(c, r, resources, opened=opened,
+      phased.run_phases(config, run, lambda c, r, resources: Counting(c, r, resources, opened=opened,
                                                                  **kwargs), progress=False)
     finally:
       assert opened == ['open', 'closed']  # Whatever happened, what it opened is closed.
@@ -99,5 +99,5 @@ def test_what_a_learner_opened_before_it_failed_is_closed(tmp_path):
   config = config_lib.TrainConfig(task='goto', agent='counting', workdir=str(tmp_path))
   with run_directory.RunDirectory(str(tmp_path)) as run:
     with pytest.raises(ValueError, match='no such primitive'):
-      phased.train(config, run, make_learner, progress=False)
+      phased.run_phases(config, run, make_learner, progress=False)
   assert closed == ['environment']

@@ -1,4 +1,4 @@
-"""agents/comparison/runner.py: the goto rows' fall rate, the rule that picks the best learned
+"""agents/comparison/measure.py: the goto rows' fall rate, the rule that picks the best learned
 goto controller, and the JSON record of a controller's rows."""
 
 import json
@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from agents.comparison import runner
+from agents.comparison import measure
 from tests import helpers
 
 
@@ -19,8 +19,8 @@ def _rows(train, far, compass, moving, falls=(0, 0, 0, 0), episodes=100):
 def test_the_goto_fall_rate_weighs_each_row_by_its_episodes():
   rows = _rows(1, 1, 1, 1, falls=(0.1, 0.0, 0.0, 0.0))
   rows['train']['episodes'] = 300
-  assert runner.goto_fall_rate(rows) == pytest.approx(30 / 600)
-  assert runner.goto_fall_rate({'headings': {'fall_rate': 1.0, 'episodes': 5}}) is None
+  assert measure.goto_fall_rate(rows) == pytest.approx(30 / 600)
+  assert measure.goto_fall_rate({'headings': {'fall_rate': 1.0, 'episodes': 5}}) is None
 
 
 def test_the_best_goto_controller_has_the_fewest_falls_within_2_points_of_the_best_mean():
@@ -31,16 +31,16 @@ def test_the_best_goto_controller_has_the_fewest_falls_within_2_points_of_the_be
       'safest_but_far_off': _rows(0.90, 0.99, 0.99, 0.95, falls=(0, 0, 0, 0)),
       'mpc': _rows(1, 1, 1, 1),
   }
-  assert runner.best_goto_controller(results, exclude=('mpc',)) == 'close_and_safe'
-  assert runner.best_goto_controller(results) == 'mpc'
+  assert measure.best_goto_controller(results, exclude=('mpc',)) == 'close_and_safe'
+  assert measure.best_goto_controller(results) == 'mpc'
   # A mean 2.25 points off is out.
   results['close_and_safe']['moving']['success_rate'] = 0.87
-  assert runner.best_goto_controller(results, exclude=('mpc',)) == 'best_mean'
-  assert runner.best_goto_controller({'partial': {'train': results['mpc']['train']}}) is None
+  assert measure.best_goto_controller(results, exclude=('mpc',)) == 'best_mean'
+  assert measure.best_goto_controller({'partial': {'train': results['mpc']['train']}}) is None
 
 
 def test_a_controller_record_names_its_policy_file_relative_to_the_repository(tmp_path):
-  store = runner.ResultStore(str(tmp_path), seed=0)
+  store = measure.ResultStore(str(tmp_path), seed=0)
   rows = _rows(1, 1, 1, 1)
   for given, recorded in ((os.path.join(helpers.PRETRAINED, 'goto_flat.pt'),
                            os.path.join('agents', 'pretrained', 'goto_flat.pt')),
