@@ -38,6 +38,7 @@ import torch
 from agents import adders
 from agents import environment_loop
 from agents import experiments
+from agents import registry
 from agents.envs import environments
 from agents.envs import ray_env
 from agents.envs import vector_env
@@ -80,7 +81,8 @@ def _round_trip(env, count):
 def _learner_costs(factory, num_envs):
   """Seconds per batch step of PPO choosing actions, and per update, on `num_envs` envs."""
   torch.set_num_threads(1)  # As run.py's loop does.
-  config = experiments.resolved(experiments.TrainConfig(task=FLAGS.task, num_envs=num_envs))
+  config = experiments.TrainConfig(task=FLAGS.task, num_envs=num_envs)
+  config = experiments.resolved(config, registry.method(config.agent))
   learner_config = ppo.PPOConfig()
   with vector_env.batched(factory, num_envs, 0) as env:
     network = training.network_config(config, env.observation_spec(), env.action_spec().shape[0])

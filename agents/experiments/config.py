@@ -1,5 +1,5 @@
-"""A training run's settings: `TrainConfig`, the method's recipe and preset resolved into it once
-(`resolved`) and the checks of what goes together (`check`). A learner's settings with the run's
+"""A training run's settings: `TrainConfig`, the method's recipe, preset and run folder resolved into
+it once (`resolved`) and the checks of what goes together (`check`). A learner's settings with the run's
 `--learner=name=value` overrides are `overrides.settings`, which the methods import without the
 registry."""
 
@@ -8,6 +8,7 @@ import os
 
 from agents import registry
 from agents.envs import ray_env
+from agents.experiments import run_directory
 
 
 @dataclasses.dataclass
@@ -51,11 +52,12 @@ class TrainConfig:
   recipe: str = ''
 
 
-def with_recipe(config):
-  """`config` with its recipe applied (see TrainConfig.recipe); ValueError for an unknown one."""
+def _recipe(config, method):
+  """The fields that `config`'s recipe changes (see TrainConfig.recipe), learner_overrides
+  included; ValueError for an unknown recipe."""
   if not config.recipe:
-    return config
-  recipes = getattr(registry.method(config.agent), 'RECIPES', {})
+    return {}
+  recipes = getattr(method, 'RECIPES', {})
   if config.recipe not in recipes:
     raise ValueError(f'--agent={config.agent} has no recipe {config.recipe!r}; its recipes: '
                      f'{sorted(recipes) or "none"}.')
@@ -64,22 +66,34 @@ def with_recipe(config):
   defaults = TrainConfig()
   changes = {name: value for name, value in recipe.items()
              if getattr(config, name) == getattr(defaults, name)}
-  return dataclasses.replace(config, learner_overrides=dict(learner, **config.learner_overrides),
-                             **changes)
+  return dict(changes, learner_overrides=dict(learner, **config.learner_overrides))
 
 
-def resolved(config):
+def with_recipe(config, method):
+  """`config` with its recipe applied (see TrainConfig.recipe); ValueError for an unknown one.
+  `method` is config.agent's module (`registry.method`)."""
+  changes = _recipe(config, method)
+  return dataclasses.replace(config, **changes) if changes else config
+
+
+def resolved(config, method):
   """`config` with its recipe, then the method's preset, filled in where the config leaves
-  them (num_envs, num_steps and init_policy where they are TrainConfig's defaults)."""
-  config = with_recipe(config)
-  preset = registry.method(config.agent).PRESET
+  them (num_envs, num_steps and init_policy where they are TrainConfig's defaults), and its
+  workdir (default runs/TASK_AGENT_sSEED): the one config a run reads. `method` is
+  config.agent's module (`registry.method`), looked up once by the caller."""
+  fields = dict(vars(config), **_recipe(config, method))  # The recipe first, then the preset.
+  preset = method.PRESET
   defaults = TrainConfig()
   sizes = {name: preset[name] for name in ('num_envs', 'num_steps', 'init_policy')
-           if name in preset and getattr(config, name) == getattr(defaults, name)}
+           if name in preset and fields[name] == getattr(defaults, name)}
+  workdir = fields['workdir'] or run_directory.default_path(fields['task'], fields['agent'],
+                                                            fields['seed'])
   return dataclasses.replace(
-      config, **sizes, hidden=tuple(config.hidden or preset.get('hidden', ())),
-      activation=config.activation or preset.get('activation'),
-      learner_overrides=dict(preset.get('learner', {}), **config.learner_overrides))
+      config, **dict(fields, **sizes, hidden=tuple(fields['hidden'] or preset.get('hidden', ())),
+                     activation=fields['activation'] or preset.get('activation'),
+                     learner_overrides=dict(preset.get('learner', {}),
+                                            **fields['learner_overrides']),
+                     workdir=workdir))
 
 
 def check_actors(config):
@@ -104,10 +118,10 @@ def runs_on_ray(method):
   return callable(getattr(method, 'builder', None)) or getattr(method, 'RAY', False)
 
 
-def check(config):
-  """ValueError unless the method of `config` takes its task and flags, with the valid choices."""
+def check(config, method):
+  """ValueError unless `method`, config.agent's module (`registry.method`), takes the task and
+  flags of `config`, with the valid choices."""
   check_actors(config)
-  method = registry.method(config.agent)
   if method.TASKS is not None and config.task not in method.TASKS:
     raise ValueError(f'--agent={config.agent} runs on the tasks {list(method.TASKS)}, not '
                      f'{config.task!r}; train primitives with --agent=ppo.')

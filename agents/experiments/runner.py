@@ -1,7 +1,6 @@
 """One training run: the method the registry names, its run directory, and the deterministic
 evaluation it ends with (eval.json), the same from run.py and from Python."""
 
-import dataclasses
 import json
 import os
 
@@ -34,12 +33,10 @@ def train(config, progress=True):
   """Trains, then evaluates (`final_evaluation`, unless `eval_episodes` is 0); returns the
   path of the saved policy. Resumes from the workdir's checkpoint. With `progress`, it prints the
   policy's path and the evaluation's table."""
-  check(config)
-  method = registry.method(config.agent)
-  config = resolved(config)
-  workdir = config.workdir or run_directory.default_path(config.task, config.agent, config.seed)
-  config = dataclasses.replace(config, workdir=workdir)
-  with run_directory.RunDirectory(workdir, config.resume) as run:
+  method = registry.method(config.agent)  # Looked up once: the checks and the preset read it.
+  check(config, method)
+  config = resolved(config, method)  # The one config the run reads from here on.
+  with run_directory.RunDirectory(config.workdir, config.resume) as run:
     if hasattr(method, 'builder'):  # A learning method: the shared loop runs its parts.
       policy_path = training.run_builder(config, run, method.builder(config), progress)
     elif hasattr(method, 'Learner'):  # A phased method: the shared procedure runs its phases.

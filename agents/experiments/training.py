@@ -62,7 +62,8 @@ def batched_environment(config, make_environment=None, info=environments.command
 
 
 def network_config(config, observation_spec, action_size, keys=None):
-  """The NetworkConfig of a policy for the run's task: its observation keys, layers and noise."""
+  """The NetworkConfig of a policy for the run's task: its observation keys (by default the
+  task's, `environments.observation_keys`), layers and noise."""
   if keys is None:
     facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
     keys = environments.observation_keys(facts, observation_spec)
@@ -79,13 +80,15 @@ def policy_metadata(config, run):
           'training_log': run.file(EPISODES_LOG + '.csv')}
 
 
-def stop_radius(config):
+def stop_radius(config, facts=None):
   """The goal radius at which a policy of the run's task stops on goto, or None.
 
   A policy trained on drawn headings walks along a unit command: on goto it is given the unit
-  vector to the goal and must be told where to stop (`policies.StopAtGoal`).
+  vector to the goal and must be told where to stop (`policies.StopAtGoal`). `facts`: the task's
+  facts (`environments.task_facts`), where the caller has them.
   """
-  facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
+  if facts is None:
+    facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
   if facts.command == 'heading' and facts.fixed_heading is None:
     return environments.task_facts(config.domain, 'goto').goal_radius
   return None
@@ -288,9 +291,13 @@ def run_builder(config, run, builder, progress=True):
     config = dataclasses.replace(config, task_kwargs=builder.task_kwargs)
   environment = batched_environment(config, builder.make_environment, builder.info)
   try:
-    action_spec = environment.action_spec()
-    network = network_config(config, environment.observation_spec(), action_spec.shape[0],
-                             builder.keys)
+    action_spec, observation_spec = environment.action_spec(), environment.observation_spec()
+    # The task's facts, once: the network's observations and the policy's stop on goto read them.
+    facts = environments.task_facts(config.domain, config.task, config.task_kwargs)
+    keys = builder.keys
+    if keys is None:
+      keys = environments.observation_keys(facts, observation_spec)
+    network = network_config(config, observation_spec, action_spec.shape[0], keys)
     if builder.network is not None:
       network = builder.network(network)
     learner, adder = builder.make_learner(network, builder.act_every or 1)
@@ -307,7 +314,7 @@ def run_builder(config, run, builder, progress=True):
         description['init_log_std'] = config.init_log_std
     metadata = policy_metadata(config, run)
     save_policy = builder.save_policy or functools.partial(policies.save_policy,
-                                                           stop_at_goal=stop_radius(config))
+                                                           stop_at_goal=stop_radius(config, facts))
     if builder.make_agent is None:
       make_agent = on_policy_agent(learner, adder, action_spec, config.overlap, config.seed)
     else:

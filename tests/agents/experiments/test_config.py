@@ -6,6 +6,15 @@ import sys
 import pytest
 
 from agents import experiments
+from agents import registry
+
+
+def _resolved(config):
+  return experiments.resolved(config, registry.method(config.agent))
+
+
+def _check(config):
+  experiments.config.check(config, registry.method(config.agent))
 
 
 def _experiment():
@@ -33,17 +42,17 @@ def test_ray_missing_says_how_to_install(monkeypatch):
 
 
 def test_the_preset_sizes_apply_where_the_config_leaves_the_defaults():
-  resolved = experiments.resolved(experiments.TrainConfig(task='walk', agent='takeover'))
+  resolved = _resolved(experiments.TrainConfig(task='walk', agent='takeover'))
   assert (resolved.num_envs, resolved.num_steps, resolved.hidden) == (256, 16_000_000, (64, 64))
-  given = experiments.resolved(experiments.TrainConfig(task='walk', agent='takeover', num_envs=32))
+  given = _resolved(experiments.TrainConfig(task='walk', agent='takeover', num_envs=32))
   assert given.num_envs == 32
-  assert experiments.resolved(experiments.TrainConfig()).num_envs == 64  # ppo has no sizes.
+  assert _resolved(experiments.TrainConfig()).num_envs == 64  # ppo has no sizes.
 
 
 def test_ray_actors_are_refused_by_methods_that_run_in_this_process():
   pytest.importorskip('ray', reason="Ray is not installed (pip install -e '.[distributed]')")
   with pytest.raises(ValueError, match=r"--actors=ray is for the agents \[.*'distill_seeded'.*\]"
                                        r", not distill,"):
-    experiments.config.check(experiments.TrainConfig(task='goto', agent='distill', actors='ray'))
-  experiments.config.check(experiments.TrainConfig(task='goto', agent='distill_seeded', actors='ray'))
-  experiments.config.check(experiments.TrainConfig(agent='ppo', actors='ray'))
+    _check(experiments.TrainConfig(task='goto', agent='distill', actors='ray'))
+  _check(experiments.TrainConfig(task='goto', agent='distill_seeded', actors='ray'))
+  _check(experiments.TrainConfig(agent='ppo', actors='ray'))

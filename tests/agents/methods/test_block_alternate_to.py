@@ -11,6 +11,7 @@ import torch
 import agents
 from agents import experiments
 from agents import policies
+from agents import registry
 from agents.methods import block_alternate_to
 from agents.utils import checkpointing
 import locogen_suite
@@ -97,9 +98,13 @@ def test_settings_are_checked():
   block_alternate_to.BlockAlternateTOConfig().validate()
 
 
+def _with_recipe(config):
+  return experiments.config.with_recipe(config, registry.method(config.agent))
+
+
 def test_seeded_labels_start_from_the_walker(tmp_path):
   workdir = str(tmp_path / 'run')
-  config = experiments.config.with_recipe(experiments.TrainConfig(
+  config = _with_recipe(experiments.TrainConfig(
       task='goto', agent='block_alternate_to', workdir=workdir, eval_episodes=0,
       recipe='seeded', learner_overrides={
           'num_cycles': 1, 'labels_per_task': 6, 'num_samples': 8, 'horizon': 0.3,
