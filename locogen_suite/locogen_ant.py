@@ -191,7 +191,7 @@ class Walk(ant_task.AntTask):
   learner may trade for speed; a takeover-robust primitive is trained with a cost.
 
   Episodes start from the rest-like pose of every Ant task, or, given a pool of `start_states`
-  (such as agents/start_states.py records from the primitives at speed), from a state drawn
+  (such as agents/tools/start_states.py records from the primitives at speed), from a state drawn
   uniformly from the pool with `start_probability`. That state is set exactly as recorded (qpos
   and qvel): torso position, world yaw, joint angles and every velocity. It is not re-yawed on
   purpose. A primitive reads the torso's world orientation and no command, so it meets a state of
