@@ -33,20 +33,19 @@ class _SigmoidTanhFunction(torch.autograd.Function):
 
 
 class Tanh(nn.Module):
-  """tanh, computed as 2 sigmoid(2x) - 1 while training.
+  """tanh, computed as 2 sigmoid(2x) - 1 where autograd records it: in the update.
 
   On this CPU build torch.tanh costs 8x torch.sigmoid (171 against 22 us for 1024 x 64), and
   PPO's update spends a fifth of its time in it. The identity differs from torch.tanh by at most
-  2e-7 (float32 rounding); evaluation (eval mode) keeps torch.tanh, so a saved policy acts to
-  the bit as before. benchmarks/behaviour_traces.py --tolerance states what training moves.
+  2e-7 (float32 rounding). Everything else (acting, evaluation, a saved policy) keeps
+  torch.tanh, so rollouts act to the bit as before and only the update's rounding moves:
+  benchmarks/behaviour_traces.py --run_steps=128 --tolerance states by how much.
   """
 
   def forward(self, x):
-    if not self.training:
-      return torch.tanh(x)
-    if torch.is_grad_enabled() and x.requires_grad:
+    if self.training and torch.is_grad_enabled() and x.requires_grad:
       return _SigmoidTanhFunction.apply(x)
-    return _sigmoid_tanh(x)
+    return torch.tanh(x)
 
 
 ACTIVATIONS = {'tanh': Tanh, 'relu': nn.ReLU, 'elu': nn.ELU}

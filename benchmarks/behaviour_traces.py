@@ -9,7 +9,9 @@ the same install, the two trace files must be equal bit for bit:
 A change that moves only float rounding (an op computed another way) is compared with
 `--tolerance=T`: numbers (the logs' columns included) may then differ by at most T, relative to
 max(1, |value|), and it prints the largest difference of each trace that is not equal bit for
-bit.
+bit. A training run amplifies any change of rounding: its next rollout acts with other weights,
+and the physics takes the difference from 1e-7 to whole trajectories within a few hundred
+steps. So a change to the update is compared on one update (`--run_steps=128`).
 
 A controller's trace is its actions, rewards and observations over `--steps` control steps of
 its task from seed 0 (the planner's over fewer). A method's trace is every tensor of the policy
@@ -48,6 +50,10 @@ flags.DEFINE_float('tolerance', 0.0, 'With --compare: the largest difference all
                    'to max(1, |value|); 0 asks for equality bit for bit.', lower_bound=0.0)
 flags.DEFINE_integer('steps', 60, 'Control steps per controller.', lower_bound=1)
 flags.DEFINE_string('only', '', 'Comma-separated trace-name prefixes to record (default all).')
+flags.DEFINE_integer('run_steps', None, 'Caps the tiny runs\' control steps: 128 is one PPO update '
+                     '(2 environments x 64 steps), whose rollout a change of float rounding in the '
+                     'update cannot reach, so its result is comparable within a tolerance.',
+                     lower_bound=1)
 
 _PRETRAINED = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'agents',
                            'pretrained')
@@ -147,6 +153,8 @@ def run_traces():
       continue
     with tempfile.TemporaryDirectory() as workdir:
       fields = dict(dict(num_envs=2, num_workers=0, hidden=(16, 16)), **fields)
+      if FLAGS.run_steps and 'num_steps' in fields:
+        fields['num_steps'] = min(fields['num_steps'], FLAGS.run_steps)
       config = TrainConfig(task=task, agent=agent, workdir=workdir, eval_episodes=0, **fields)
       path = train(config, progress=False)
       state = torch.load(path, weights_only=True)
@@ -186,14 +194,21 @@ def _numbers(array):
     return None
 
 
+def _cell_difference(a, b):
+  if a == b:
+    return 0.0
+  x, y = _numbers(a), _numbers(b)
+  return np.inf if x is None or y is None else difference(x, y)
+
+
 def difference(a, b):
   """The largest difference of two traces relative to max(1, |b|); inf when they cannot be
   compared as numbers (other shapes, text that differs)."""
   if a.shape != b.shape:
     return np.inf
   x, y = _numbers(a), _numbers(b)
-  if x is None or y is None:
-    return 0.0 if np.array_equal(a, b) else np.inf
+  if x is None or y is None:  # A log: its header and text cells must be equal, numbers close.
+    return max((_cell_difference(p, q) for p, q in zip(a.ravel(), b.ravel())), default=0.0)
   if x.size == 0:
     return 0.0
   both_nan = np.isnan(x) & np.isnan(y)

@@ -33,19 +33,17 @@ def test_fast_sampling_log_prob_matches_torch_normal():
   torch.testing.assert_close(log_prob, expected)
 
 
-def test_training_tanh_is_tanh_to_float_rounding_and_evaluation_is_torch_tanh():
+def test_tanh_in_the_update_is_tanh_to_float_rounding_and_elsewhere_is_torch_tanh():
   tanh = networks.Tanh()
   x = torch.linspace(-12, 12, 4001, requires_grad=True)
   y = tanh(x)
   y.sum().backward()
   with torch.no_grad():
+    assert not torch.equal(y, torch.tanh(x))  # The update's identity, not torch.tanh.
     assert (y - torch.tanh(x)).abs().max() <= 2.5e-7
     assert (x.grad - (1 - torch.tanh(x) ** 2)).abs().max() <= 5e-7
-    assert torch.equal(tanh(x), _exact_under_no_grad(tanh, x))
+    # Acting (no autograd) is torch.tanh, so a rollout is what it was, bit for bit.
+    assert torch.equal(tanh(x), torch.tanh(x))
+  assert torch.equal(tanh(x.detach()), torch.tanh(x.detach()))
   tanh.eval()
   assert torch.equal(tanh(x), torch.tanh(x))  # A saved policy acts as it did, bit for bit.
-
-
-def _exact_under_no_grad(tanh, x):
-  """The training path without autograd: the same identity, the same bits."""
-  return torch.sigmoid(2 * x).mul_(2).sub_(1)
