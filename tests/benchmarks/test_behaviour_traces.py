@@ -1,16 +1,11 @@
 """benchmarks/behaviour_traces.py: how two traces are compared, bit for bit or within a tolerance."""
 
-import importlib.util
-import os
 
 import numpy as np
 
 from tests import helpers
 
-_SPEC = importlib.util.spec_from_file_location(
-    'behaviour_traces', os.path.join(helpers.REPO, 'benchmarks', 'behaviour_traces.py'))
-behaviour_traces = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(behaviour_traces)
+behaviour_traces = helpers.load_script('benchmarks/behaviour_traces.py')
 
 
 def _log(*rows):

@@ -1,17 +1,12 @@
 """benchmarks/import_graph.py: the rooms, arrows and circles it reads off a tiny fake package."""
 
-import importlib.util
-import os
 import textwrap
 
 import pytest
 
 from tests import helpers
 
-_SPEC = importlib.util.spec_from_file_location(
-    'import_graph', os.path.join(helpers.REPO, 'benchmarks', 'import_graph.py'))
-import_graph = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(import_graph)
+import_graph = helpers.load_script('benchmarks/import_graph.py')
 
 # core -> envs.wrap -> utils.files -> (import_module) core closes one circle across three rooms.
 _FILES = {
