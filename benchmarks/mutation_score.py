@@ -1,7 +1,7 @@
 r"""Mutation score of the core modules, each against only the tests that mirror it (mutmut 3).
 
   python benchmarks/mutation_score.py [--targets=checkpointing,learners,planning,suite]
-      [--out=benchmarks/results/mutation] [--max_children=2] [--work=DIR]
+      [--out=benchmarks/results/mutation] [--max_children=2] [--work=DIR [--score_only]]
 
 A fault in a module should fail the tests of that module (tests/ mirrors the source tree), so
 each target runs mutmut with its mirrored test paths as the only tests: mutmut 3 would otherwise
@@ -10,8 +10,10 @@ run, for each mutant, every test that happened to execute the mutated function.
 Each target runs in a folder of its own (--work, default a temporary one; given, a killed run
 continues where it stopped, as mutmut does): a copy of the checkout's tracked files, with a
 [tool.mutmut] section naming the target's sources and tests. Mutants of messages and
-docstrings are left out of the score: a mutant is one when its change is to string literals
-only, inside a `raise`, an `assert`'s message, a warning or a log call, or a docstring. They are
+docstrings are left out of the score: a mutant is one when the code it changes (mutmut records
+its span) lies wholly inside a message, that is a string literal or f-string of a `raise`, an
+`assert`'s message, the text of a warning or log call, or a docstring. A mutant that drops a
+raise, or changes what is raised, when, or a warning's other arguments, is scored. They are
 counted apart, as are equivalent mutants, listed in `EQUIVALENT` with why.
 
 Writes OUT/TARGET.json (every mutant's status and diff) and prints, per target, killed / scored
@@ -20,14 +22,12 @@ time, never beside one.
 """
 
 import ast
-import io
 import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
-import tokenize
 
 from absl import app
 from absl import flags
@@ -45,7 +45,24 @@ _TARGETS_DONE_WHEN = {'checkpointing': 0.9, 'learners': 0.9, 'planning': 0.9, 's
 
 # Survivors that cannot change behaviour, by mutant name, with why. Filled in from the runs'
 # listings; a name that no longer exists is reported, so the list cannot go stale silently.
-EQUIVALENT = {}
+_CK = 'agents.utils.checkpointing.'
+EQUIVALENT = {
+    _CK + 'x__feed__mutmut_42': "'UTF-8' names the same codec as 'utf-8'.",
+    _CK + 'x__check_sizes__mutmut_48': "Walking (key, item) of a list too: its keys are its "
+                                       "indices, ints, which are never walked.",
+    _CK + 'x_read__mutmut_14': 'Reads MAX_FILE_BYTES + 1 bytes of a file already too large, '
+                               'which is then refused by its size all the same.',
+    _CK + 'x_read__mutmut_15': 'Reads the whole file: at most MAX_FILE_BYTES for a file that '
+                               'does not grow while it is read; one that grows is refused after.',
+    _CK + 'x_read__mutmut_17': 'Reads up to MAX_FILE_BYTES + 2: anything past the limit is '
+                               'refused either way.',
+    _CK + 'x_read__mutmut_19': 'The bytes kept for a file already too large: it is refused by '
+                               'its size before they are looked at.',
+    _CK + 'x_decode__mutmut_14': 'weights_only=None: torch 2.6 and later take it as True (the '
+                                 'default); on torch < 2.6 it would unpickle, and '
+                                 'test_checkpoints_are_never_unpickled fails.',
+    _CK + 'x_decode__mutmut_17': 'weights_only left out: the same as x_decode__mutmut_14.',
+}
 
 _KILLED = {1, 3, 36, 24, -24, 152, 255, 37}  # Test failures and timeouts (mutmut's codes).
 _SURVIVED = {0}
@@ -59,6 +76,8 @@ flags.DEFINE_string('out', os.path.join(_ROOT, 'benchmarks', 'results', 'mutatio
 flags.DEFINE_integer('max_children', 2, 'Mutants tested at once (mutmut --max-children).')
 flags.DEFINE_string('work', None, 'Folder to run in (one subfolder per target), kept so that a '
                     'run continues where it stopped; default: a temporary folder, removed.')
+flags.DEFINE_bool('score_only', False, 'Score the mutants already run in --work (after a change '
+                  'to EQUIVALENT or to the rule for messages) without running mutmut.')
 FLAGS = flags.FLAGS
 
 
@@ -85,76 +104,93 @@ def _write_config(folder, sources, tests):
     f.write('pytest_add_cli_args = ["-q", "-p", "no:cacheprovider"]\n')
 
 
-def _string_only(before, after):
-  """Whether two source fragments differ in string literals only."""
-  def tokens(text):
-    try:
-      return [(t.type, t.string) for t in tokenize.generate_tokens(io.StringIO(text).readline)
-              if t.type not in (tokenize.NL, tokenize.NEWLINE, tokenize.INDENT,
-                                tokenize.DEDENT, tokenize.COMMENT)]
-    except (tokenize.TokenError, IndentationError, SyntaxError):
-      return None
-  a, b = tokens(before), tokens(after)
-  if a is None or b is None or len(a) != len(b):
-    return False
-  return all(x == y or (x[0] == y[0] == tokenize.STRING) for x, y in zip(a, b))
+def _is_text(node):
+  return isinstance(node, ast.JoinedStr) or (isinstance(node, ast.Constant)
+                                             and isinstance(node.value, str))
 
 
-def _message_lines(path):
-  """Line numbers of `path` inside raises, assert messages, warning and log calls, docstrings."""
-  tree = ast.parse(open(path).read())
-  lines = set()
-  def mark(node):
-    lines.update(range(node.lineno, node.end_lineno + 1))
-  for node in ast.walk(tree):
-    if isinstance(node, ast.Raise):
-      mark(node)
+def _message_nodes(function):
+  """The nodes of `function`'s messages, and all below them: its docstring, and the string
+  literals and f-strings of raises, assert messages, the exceptions it builds (a call of a name
+  ending in Error or Exception) and its warning and log calls."""
+  roots = []
+  if (function.body and isinstance(function.body[0], ast.Expr)
+      and _is_text(function.body[0].value)):
+    roots.append(function.body[0])
+  for node in ast.walk(function):
+    if isinstance(node, ast.Raise) and node.exc is not None:
+      roots.extend(n for n in ast.walk(node.exc) if _is_text(n))
     elif isinstance(node, ast.Assert) and node.msg is not None:
-      mark(node.msg)
+      roots.append(node.msg)
     elif isinstance(node, ast.Call):
       func = node.func
       name = func.attr if isinstance(func, ast.Attribute) else getattr(func, 'id', '')
-      if name in _LOG_CALLS:
-        mark(node)
-    elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef, ast.Module)):
-      body = node.body
-      if (body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
-          and isinstance(body[0].value.value, str)):
-        mark(body[0])
-  return lines
+      if name in _LOG_CALLS or name.endswith(('Error', 'Exception')):
+        roots.extend(n for argument in node.args for n in ast.walk(argument) if _is_text(n))
+  return {id(n) for root in roots for n in ast.walk(root)}
+
+
+def _differences(a, b):
+  """The outermost nodes of `a` where tree `b` differs from it."""
+  if type(a) is not type(b):
+    return [a]
+  if not isinstance(a, ast.AST):
+    return [] if a == b else [None]  # A changed name, operator or constant: its parent differs.
+  found = []
+  for field in a._fields:
+    x, y = getattr(a, field, None), getattr(b, field, None)
+    if isinstance(x, list) and isinstance(y, list) and len(x) == len(y):
+      pairs = zip(x, y)
+    elif isinstance(x, list) or isinstance(y, list):
+      return [a]  # Arguments or statements removed or added.
+    else:
+      pairs = [(x, y)]
+    for child_a, child_b in pairs:
+      inner = _differences(child_a, child_b)
+      found.extend(a if n is None else n for n in inner)
+  return found
+
+
+def _functions(source):
+  """{name: function node} of every function in `source`, methods included."""
+  return {n.name: n for n in ast.walk(ast.parse(source))
+          if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))}
+
+
+def _is_message_mutant(functions, function_name):
+  """Whether mutant `function_name` changes messages only. `functions` are those of mutmut's
+  mutated module: each function's original as NAME__mutmut_orig beside its NAME__mutmut_N."""
+  original = functions.get(function_name.rsplit('__mutmut_', 1)[0] + '__mutmut_orig')
+  mutant = functions.get(function_name)
+  if original is None or mutant is None:
+    return False
+  messages = _message_nodes(original)
+  changed = _differences(original, mutant)
+  # The names differ by construction; the function node itself is never a message.
+  changed = [n for n in changed if n is not original]
+  return bool(changed) and all(id(n) in messages for n in changed)
 
 
 def _diff(folder, mutant):
-  """mutmut's diff of one mutant: (removed lines, added lines, the first removed line's number)."""
-  text = subprocess.run([sys.executable, '-m', 'mutmut', 'show', mutant], cwd=folder,
+  """mutmut's diff of one mutant's function."""
+  return subprocess.run([sys.executable, '-m', 'mutmut', 'show', mutant], cwd=folder,
                         capture_output=True, text=True).stdout
-  removed, added, line = [], [], None
-  number = None
-  for row in text.splitlines():
-    if row.startswith('@@'):
-      number = int(row.split()[1].split(',')[0][1:])  # -START,COUNT
-    elif row.startswith('---') or row.startswith('+++'):
-      continue
-    elif row.startswith('-'):
-      removed.append(row[1:])
-      line = line or number
-      number = (number or 0) + 1
-    elif row.startswith('+'):
-      added.append(row[1:])
-    elif number is not None:
-      number += 1
-  return text, '\n'.join(removed), '\n'.join(added), line
 
 
 def _results(folder):
-  """{mutant name: exit code} from mutmut's .meta files of every source file."""
-  codes = {}
+  """{mutant name: (exit code, first line of the mutated code in its source file)}, from
+  mutmut's .meta files of every source file."""
+  found = {}
   for root, _, names in os.walk(os.path.join(folder, 'mutants')):
     for name in names:
       if name.endswith('.py.meta'):
         with open(os.path.join(root, name)) as f:
-          codes.update(json.load(f)['exit_code_by_key'])
-  return codes
+          meta = json.load(f)
+        spans = meta.get('source_span_by_key', {})
+        for mutant, code in meta['exit_code_by_key'].items():
+          span = spans.get(mutant)
+          found[mutant] = code, span[0] if span else None
+  return found
 
 
 def _source_file(folder, mutant):
@@ -176,27 +212,31 @@ def _run_target(name, work):
     _copy_checkout(folder)
     _write_config(folder, sources, tests)
   print(f'[{name}] mutmut run in {folder}: sources {sources}, tests {tests}', flush=True)
-  subprocess.run([sys.executable, '-m', 'mutmut', 'run', f'--max-children={FLAGS.max_children}'],
-                 cwd=folder, check=False)
-  codes = _results(folder)
-  message_lines = {}
+  # mutmut forks each mutant's test run from one process that has imported torch: with torch's
+  # OpenMP pool started in the parent, the children hang until mutmut's timeout.
+  env = dict(os.environ, OMP_NUM_THREADS='1', MKL_NUM_THREADS='1')
+  if not FLAGS.score_only:
+    subprocess.run([sys.executable, '-m', 'mutmut', 'run',
+                    f'--max-children={FLAGS.max_children}'], cwd=folder, env=env, check=False)
+  functions = {}
   rows = []
-  for mutant, code in sorted(codes.items()):
-    row = {'mutant': mutant, 'exit_code': code}
+  for mutant, (code, line) in sorted(_results(folder).items()):
+    row = {'mutant': mutant, 'exit_code': code, 'line': line}
     if code in _KILLED:
       row['status'] = 'killed'
     elif code in _SURVIVED or code in _NO_TESTS:
       row['status'] = 'survived' if code in _SURVIVED else 'no tests'
-      text, removed, added, line = _diff(folder, mutant)
-      row['diff'] = text
-      path = _source_file(folder, mutant)
-      if path and path not in message_lines:
-        message_lines[path] = _message_lines(path)
-      if line and path and line in message_lines[path] and _string_only(removed, added):
+      path = _source_file(os.path.join(folder, 'mutants'), mutant)
+      if path and path not in functions:
+        with open(path) as f:
+          functions[path] = _functions(f.read())
+      if path and _is_message_mutant(functions[path], mutant.split('.')[-1]):
         row['status'] = 'message'
-      elif mutant in EQUIVALENT:
-        row['status'] = 'equivalent'
-        row['why'] = EQUIVALENT[mutant]
+      else:
+        row['diff'] = _diff(folder, mutant)
+        if mutant in EQUIVALENT:
+          row['status'] = 'equivalent'
+          row['why'] = EQUIVALENT[mutant]
     else:
       row['status'] = f'not scored (exit code {code})'
     rows.append(row)
@@ -219,6 +259,8 @@ def main(argv):
   unknown = sorted(set(FLAGS.targets) - set(TARGETS))
   if unknown:
     raise app.UsageError(f'Unknown targets {unknown}; choose from {sorted(TARGETS)}.')
+  if FLAGS.score_only and not FLAGS.work:
+    raise app.UsageError('--score_only scores the runs in --work: name it.')
   work = FLAGS.work or tempfile.mkdtemp(prefix='mutation_')
   os.makedirs(FLAGS.out, exist_ok=True)
   try:

@@ -22,20 +22,32 @@ _SOURCE = textwrap.dedent('''\
     ''')
 
 
-def test_only_string_changes_are_string_only():
-  assert mutation_score._string_only("raise ValueError('a')", "raise ValueError('XXaXX')")
-  assert mutation_score._string_only("f'x {x}.'", "f'XXx {x}.XX'")
-  assert not mutation_score._string_only("if x < 0:", "if x <= 0:")
-  assert not mutation_score._string_only("return {'key': x}", "return {'key': None}")
-  assert not mutation_score._string_only("a, b", "a")  # Removed tokens are no string change.
+def _span(line, text, part):
+  """mutmut's span, [line, col, end line, end col], of the last `part` on `line` of `text`."""
+  row = text.splitlines()[line - 1]
+  col = row.rindex(part)
+  return [line, col, line, col + len(part)]
 
 
-def test_message_lines_are_raises_asserts_messages_logs_and_docstrings(tmp_path):
+def test_a_change_inside_a_message_is_a_message_and_one_to_what_is_raised_is_not(tmp_path):
   path = tmp_path / 'module.py'
   path.write_text(_SOURCE)
-  lines = mutation_score._message_lines(str(path))
-  assert {1, 6, 8, 9, 10, 11} <= lines  # Docstrings, the raise (both lines), the log, the assert.
-  assert not {7, 12} & lines  # The condition and the returned dict are behaviour.
+  spans = mutation_score._message_spans(str(path))
+  def in_message(line, part):
+    return mutation_score._in_message(_span(line, _SOURCE, part), spans)
+  assert in_message(1, '"""The module\'s docstring."""')
+  assert in_message(6, '"""A function\'s docstring."""')
+  assert in_message(9, "f'x must be at least 0, got {x}.'")  # The raise's text,
+  assert in_message(9, '{x}')  # and what the f-string shows.
+  assert in_message(10, "'x is %s'")  # The log call's text.
+  assert in_message(11, "'x is too large'")  # The assert's message.
+  assert not in_message(7, 'x < 0')  # The condition,
+  assert not in_message(8, 'ValueError')  # what is raised,
+  assert not in_message(11, 'x < 10')  # what is asserted,
+  assert not in_message(12, "{'key': x}")  # and the result are behaviour.
+  assert not in_message(10, 'x')  # The log's arguments other than its text are scored too.
+  # A span that starts in a message and ends past it is scored.
+  assert not mutation_score._in_message([9, 8, 11, 4], spans)
 
 
 def test_the_score_counts_survivors_and_untested_mutants_but_not_messages():
