@@ -2,16 +2,15 @@
 
 import textwrap
 
+import pytest
+
 from tests import helpers
 
 mutation_score = helpers.load_script('benchmarks/mutation_score.py')
 
-_SOURCE = textwrap.dedent('''\
-    """The module's docstring."""
-    import logging
-
-
-    def check(x):
+# mutmut's mutated module: each function's original beside its mutants.
+_MUTATED = textwrap.dedent('''\
+    def x_check__mutmut_orig(x):
       """A function's docstring."""
       if x < 0:
         raise ValueError(
@@ -22,32 +21,39 @@ _SOURCE = textwrap.dedent('''\
     ''')
 
 
-def _span(line, text, part):
-  """mutmut's span, [line, col, end line, end col], of the last `part` on `line` of `text`."""
-  row = text.splitlines()[line - 1]
-  col = row.rindex(part)
-  return [line, col, line, col + len(part)]
+def _mutant(number, before, after):
+  source = _MUTATED.split('\n', 1)[1]
+  assert before in source
+  return f'def x_check__mutmut_{number}(x):\n' + source.replace(before, after, 1)
 
 
-def test_a_change_inside_a_message_is_a_message_and_one_to_what_is_raised_is_not(tmp_path):
-  path = tmp_path / 'module.py'
-  path.write_text(_SOURCE)
-  spans = mutation_score._message_spans(str(path))
-  def in_message(line, part):
-    return mutation_score._in_message(_span(line, _SOURCE, part), spans)
-  assert in_message(1, '"""The module\'s docstring."""')
-  assert in_message(6, '"""A function\'s docstring."""')
-  assert in_message(9, "f'x must be at least 0, got {x}.'")  # The raise's text,
-  assert in_message(9, '{x}')  # and what the f-string shows.
-  assert in_message(10, "'x is %s'")  # The log call's text.
-  assert in_message(11, "'x is too large'")  # The assert's message.
-  assert not in_message(7, 'x < 0')  # The condition,
-  assert not in_message(8, 'ValueError')  # what is raised,
-  assert not in_message(11, 'x < 10')  # what is asserted,
-  assert not in_message(12, "{'key': x}")  # and the result are behaviour.
-  assert not in_message(10, 'x')  # The log's arguments other than its text are scored too.
-  # A span that starts in a message and ends past it is scored.
-  assert not mutation_score._in_message([9, 8, 11, 4], spans)
+# (mutation, whether it changes messages only).
+_CASES = [
+    (('"""A function\'s docstring."""', '"""XXA function\'s docstring.XX"""'), True),
+    (("f'x must be at least 0, got {x}.'", "f'XXx must be at least 0, got {x}.XX'"), True),
+    (("f'x must be at least 0, got {x}.'", 'None'), True),  # The raise's text replaced,
+    (('got {x}', 'got {None}'), True),  # or what it shows.
+    (("'x is %s'", "'XXx is %sXX'"), True),  # A log call's text.
+    (("'x is too large'", "'XXx is too largeXX'"), True),  # An assert's message.
+    (('x < 0', 'x <= 0'), False),  # The condition,
+    (('raise ValueError(', 'raise TypeError('), False),  # what is raised,
+    (("'x is %s', x)", "'x is %s', None)"), False),  # a log call's other arguments,
+    (("'x is %s', x)", "'x is %s')"), False),  # an argument dropped,
+    (('x < 10,', 'x < 11,'), False),  # what is asserted,
+    (("{'key': x}", "{'key': None}"), False),  # and the result are behaviour.
+    (("{'key': x}", "{'XXkeyXX': x}"), False),  # A string that is not a message.
+]
+
+
+@pytest.mark.parametrize('change, message', _CASES)
+def test_a_mutant_is_of_a_message_when_everything_it_changes_is_in_one(change, message):
+  functions = mutation_score._functions(_MUTATED + '\n' + _mutant(1, *change))
+  assert mutation_score._is_message_mutant(functions, 'x_check__mutmut_1') == message
+
+
+def test_a_mutant_without_its_original_is_scored():
+  functions = mutation_score._functions(_mutant(1, 'x < 0', 'x <= 0'))
+  assert not mutation_score._is_message_mutant(functions, 'x_check__mutmut_1')
 
 
 def test_the_score_counts_survivors_and_untested_mutants_but_not_messages():
