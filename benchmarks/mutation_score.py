@@ -22,6 +22,7 @@ time, never beside one.
 """
 
 import ast
+import difflib
 import json
 import os
 import shutil
@@ -62,6 +63,23 @@ EQUIVALENT = {
                                  'default); on torch < 2.6 it would unpickle, and '
                                  'test_checkpoints_are_never_unpickled fails.',
     _CK + 'x_decode__mutmut_17': 'weights_only left out: the same as x_decode__mutmut_14.',
+    # The learners'. Their log-probabilities and entropies are [batch, action]: axis +1 is -1.
+    'agents.learners.ppo.xǁPPOLearnerǁstep__mutmut_61': 'sum(+1) of a 2-D log-prob is sum(-1).',
+    'agents.learners.ppo.xǁPPOLearnerǁstep__mutmut_75': 'sum(+1) of a 2-D entropy is sum(-1).',
+    'agents.learners.reinforce.xǁReinforceLearnerǁstep__mutmut_11': 'sum(+1) of a 2-D log-prob '
+                                                                   'is sum(-1).',
+    'agents.learners.ppo.xǁPPOLearnerǁstep__mutmut_46': 'std - 1e-8 for std + 1e-8: 2e-8 in the '
+                                                        'divisor, below float32 resolution.',
+    'agents.learners.reinforce.x_policy_gradient_loss__mutmut_4': 'The same as ppo\'s '
+                                                                  'step__mutmut_46.',
+    # Adam's fused kernel computes the update of the loop over parameters, to rounding.
+    'agents.learners.on_policy.xǁOnPolicyLearnerǁ__init____mutmut_21': 'fused=None: Adam\'s '
+                                                                        'loop, the same update.',
+    'agents.learners.on_policy.xǁOnPolicyLearnerǁ__init____mutmut_25': 'fused left out: the same.',
+    'agents.learners.on_policy.xǁOnPolicyLearnerǁ__init____mutmut_30': 'fused=False: the same.',
+    'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_33': 'fused=None: the same update.',
+    'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_35': 'fused left out: the same update.',
+    'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_48': 'fused=False: the same update.',
 }
 
 _KILLED = {1, 3, 36, 24, -24, 152, 255, 37}  # Test failures and timeouts (mutmut's codes).
@@ -171,10 +189,13 @@ def _is_message_mutant(functions, function_name):
   return bool(changed) and all(id(n) in messages for n in changed)
 
 
-def _diff(folder, mutant):
-  """mutmut's diff of one mutant's function."""
-  return subprocess.run([sys.executable, '-m', 'mutmut', 'show', mutant], cwd=folder,
-                        capture_output=True, text=True).stdout
+def _diff(source, functions, function_name):
+  """The diff of mutant `function_name` against its original, from mutmut's mutated module."""
+  original = functions[function_name.rsplit('__mutmut_', 1)[0] + '__mutmut_orig']
+  before = ast.get_source_segment(source, original, padded=True).splitlines()
+  after = ast.get_source_segment(source, functions[function_name], padded=True).splitlines()
+  after[0] = after[0].replace(functions[function_name].name, original.name, 1)
+  return '\n'.join(difflib.unified_diff(before, after, 'original', function_name, lineterm=''))
 
 
 def _results(folder):
@@ -218,7 +239,7 @@ def _run_target(name, work):
   if not FLAGS.score_only:
     subprocess.run([sys.executable, '-m', 'mutmut', 'run',
                     f'--max-children={FLAGS.max_children}'], cwd=folder, env=env, check=False)
-  functions = {}
+  modules = {}  # path: (source, functions)
   rows = []
   for mutant, (code, line) in sorted(_results(folder).items()):
     row = {'mutant': mutant, 'exit_code': code, 'line': line}
@@ -227,13 +248,15 @@ def _run_target(name, work):
     elif code in _SURVIVED or code in _NO_TESTS:
       row['status'] = 'survived' if code in _SURVIVED else 'no tests'
       path = _source_file(os.path.join(folder, 'mutants'), mutant)
-      if path and path not in functions:
+      if path and path not in modules:
         with open(path) as f:
-          functions[path] = _functions(f.read())
-      if path and _is_message_mutant(functions[path], mutant.split('.')[-1]):
+          source = f.read()
+        modules[path] = source, _functions(source)
+      function_name = mutant.split('.')[-1]
+      if path and _is_message_mutant(modules[path][1], function_name):
         row['status'] = 'message'
       else:
-        row['diff'] = _diff(folder, mutant)
+        row['diff'] = _diff(*modules[path], function_name) if path else ''
         if mutant in EQUIVALENT:
           row['status'] = 'equivalent'
           row['why'] = EQUIVALENT[mutant]

@@ -25,7 +25,7 @@ def regress(policy, inputs, targets, epochs, batch_size, learning_rate, seed=0,
   optimizer = torch.optim.Adam(policy.mean.parameters(), lr=learning_rate)
   generator = torch.Generator().manual_seed(seed)
   policy.train()
-  loss_sum = 0.0
+  loss_sum, batches = 0.0, 0  # No epochs: nothing fitted, a loss of 0.
   for _ in range(epochs):
     loss_sum, batches = 0.0, 0
     for index in torch.randperm(len(inputs), generator=generator).split(batch_size):

@@ -1,6 +1,9 @@
 """agents/learners/ppo.py: PPO learns the reach task, with a learning rate that follows the
 policy's change (PPOConfig.target_kl)."""
 
+import collections
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -244,3 +247,115 @@ def test_a_checkpoint_of_other_value_layers_is_refused_and_an_old_one_restores()
   old = narrow.save()
   del old['value_hidden']  # Checkpoints written before value_hidden: the policy's layers.
   _reach_learner()[0].restore(old)
+
+
+def _small_learner(total_updates=None, **overrides):
+  config = ppo.PPOConfig(**dict(dict(rollout_length=6, num_epochs=2, num_minibatches=2,
+                                     learning_rate=1e-3, entropy_cost=0.01, value_cost=0.5,
+                                     reward_scale=0.5, max_grad_norm=0.5), **overrides))
+  network = networks.NetworkConfig(obs_keys=('state',), obs_dim=3, action_dim=2, hidden=(8,))
+  return ppo.PPOLearner(network, adders.RolloutAdder(6), config, seed=3,
+                        total_updates=total_updates)
+
+
+def _small_rollout(learner, seed=0):
+  """6 steps x 2 environments; old log-probs near the policy's, so some ratios are clipped."""
+  rng = np.random.RandomState(seed)
+  obs = rng.normal(size=(6, 2, 3)).astype(np.float32)
+  action = rng.normal(size=(6, 2, 2)).astype(np.float32)
+  with torch.no_grad():
+    log_prob = learner.policy.distribution(torch.from_numpy(obs)).log_prob(
+        torch.from_numpy(action)).sum(-1).numpy()
+  return {'observation': obs, 'action': action,
+          'log_prob': (log_prob + rng.normal(scale=0.3, size=(6, 2))).astype(np.float32),
+          'reward': rng.uniform(size=(6, 2)).astype(np.float32),
+          'discount': np.ones((6, 2), np.float32), 'next_last': np.zeros((6, 2), np.float32),
+          'valid': np.ones((6, 2), np.float32),
+          'bootstrap_observation': {'state': rng.normal(size=(2, 3)).astype(np.float32)}}
+
+
+def _reference_step(learner, rollout, seed):
+  """One PPO update written out from the paper on copies of the learner's networks; returns
+  the copies and the means of what was measured per minibatch."""
+  config = learner.config
+  policy, value = copy.deepcopy(learner.policy), copy.deepcopy(learner.value)
+  optimizer = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()),
+                               lr=config.learning_rate, eps=1e-5)
+  samples = copy.deepcopy(learner)._prepare(rollout)
+  n = samples['action'].shape[0]
+  measured = collections.defaultdict(list)
+  torch.manual_seed(seed)
+  policy.train()
+  for _ in range(config.num_epochs):
+    for index in torch.randperm(n).tensor_split(config.num_minibatches):
+      advantage = samples['advantage'][index]
+      advantage = (advantage - advantage.mean()) / (advantage.std() + 1e-8)
+      distribution = policy.distribution(samples['observation'][index])
+      log_prob = distribution.log_prob(samples['action'][index]).sum(axis=1)
+      ratio = torch.exp(log_prob - samples['log_prob'][index])
+      policy_loss = -torch.minimum(
+          ratio * advantage,
+          torch.clamp(ratio, 1 - config.clip_epsilon, 1 + config.clip_epsilon) * advantage).mean()
+      value_loss = 0.5 * ((value(samples['observation'][index]) -
+                           samples['return'][index]) ** 2).mean()
+      entropy = distribution.entropy().sum(axis=1).mean()
+      optimizer.zero_grad()
+      (policy_loss + config.value_cost * value_loss - config.entropy_cost * entropy).backward()
+      norm = torch.nn.utils.clip_grad_norm_(policy.parameters(), config.max_grad_norm)
+      torch.nn.utils.clip_grad_norm_(value.parameters(), config.max_grad_norm)
+      optimizer.step()
+      with torch.no_grad():
+        measured['policy_loss'].append(float(policy_loss))
+        measured['value_loss'].append(float(value_loss))
+        measured['entropy'].append(float(entropy))
+        measured['approx_kl'].append(float((ratio - 1 - torch.log(ratio)).mean()))
+        measured['clip_fraction'].append(
+            float(((ratio - 1).abs() > config.clip_epsilon).float().mean()))
+        measured['policy_grad_norm'].append(float(norm))
+  return policy, value, {k: np.mean(v) for k, v in measured.items()}, n
+
+
+def test_one_update_is_the_papers_loss_written_out():
+  learner = _small_learner()
+  rollout = _small_rollout(learner)
+  policy, value, expected, n = _reference_step(learner, rollout, seed=5)
+  assert 0 < expected['clip_fraction'] < 1  # Both sides of the clip are in the test.
+  torch.manual_seed(5)
+  metrics = learner.step(rollout)
+  for name, reference in expected.items():
+    assert metrics[name] == pytest.approx(reference, rel=1e-4, abs=1e-6), name
+  assert metrics['batch_size'] == n == 12 and metrics['learning_rate'] == 1e-3
+  assert metrics['learner_updates'] == 1
+  for ours, theirs in ((learner.policy, policy), (learner.value, value)):
+    for (name, a), b in zip(ours.named_parameters(), theirs.parameters()):
+      torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6, msg=name)
+
+
+def test_the_learning_rate_falls_linearly_to_zero_over_the_updates():
+  learner = _small_learner(total_updates=4)
+  rollout = _small_rollout(learner)
+  rates = [learner.step(rollout)['learning_rate'] for _ in range(6)]
+  assert rates == pytest.approx([1e-3, 0.75e-3, 0.5e-3, 0.25e-3, 0.0, 0.0])
+  assert learner.optimizer.param_groups[0]['lr'] == 0.0  # What the optimiser used.
+
+
+def test_the_learning_rate_is_constant_without_annealing_or_under_a_kl_target():
+  learner = _small_learner(total_updates=4, anneal_learning_rate=False)
+  rollout = _small_rollout(learner)
+  assert [learner.step(rollout)['learning_rate'] for _ in range(3)] == [1e-3] * 3
+  # A KL target far above any step's KL raises the rate 1.5x a minibatch, unannealed.
+  learner = _small_learner(total_updates=4, target_kl=1e6, num_epochs=1, learning_rate=1e-4)
+  learner.step(rollout)
+  assert learner.step(rollout)['learning_rate'] == pytest.approx(1e-4 * 1.5 ** 4)
+
+
+def test_the_policy_is_built_by_make_policy():
+  built = []
+
+  def make_policy(config):
+    built.append(networks.GaussianPolicy(config))
+    return built[-1]
+
+  network = networks.NetworkConfig(obs_keys=('state',), obs_dim=3, action_dim=2, hidden=(8,))
+  learner = ppo.PPOLearner(network, adders.RolloutAdder(6), make_policy=make_policy)
+  assert learner.policy is built[0]

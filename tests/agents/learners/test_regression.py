@@ -60,3 +60,42 @@ def test_the_loss_is_the_summed_squared_error_per_sample_of_a_hand_worked_case()
                                clipped=True)
   # Errors of (1, -1): 0.25, 0.25 + 4, 2.25 + 1, 0.25; the mean is 8 / 4.
   assert clipped == pytest.approx(8 / 4, rel=1e-6)
+
+
+def _constant_policy(bias):
+  policy = networks.GaussianPolicy(networks.NetworkConfig(('x',), 3, 2, hidden=(8,)))
+  with torch.no_grad():
+    policy.mean.out.weight.zero_()
+    policy.mean.out.bias.copy_(torch.tensor(bias))
+  return policy
+
+
+def test_the_clip_holds_means_below_the_range_at_minus_one():
+  targets = torch.tensor([[-1.0, -1.0], [-1.0, 0.0]])
+  # A mean of -3 acts as -1: errors (0, 0) and (0, 1).
+  loss = regression.regress(_constant_policy([-3.0, -3.0]), torch.randn(2, 3).numpy(),
+                            targets.numpy(), epochs=1, batch_size=2, learning_rate=0.0,
+                            update_normalizer=False, clipped=True)
+  assert loss == pytest.approx(1 / 2, rel=1e-6)
+
+
+def test_no_epochs_fit_nothing_and_score_zero():
+  policy = _constant_policy([0.5, -1.0])
+  loss = regression.regress(policy, torch.randn(4, 3).numpy(), torch.zeros(4, 2).numpy(),
+                            epochs=0, batch_size=4, learning_rate=1e-3)
+  assert loss == 0.0
+
+
+def test_the_minibatches_come_from_the_seed_alone():
+  inputs, targets = torch.randn(64, 3), torch.randn(64, 2).clamp(-1, 1)
+  def fit(**seed):
+    torch.manual_seed(1)
+    policy = networks.GaussianPolicy(networks.NetworkConfig(('x',), 3, 2, hidden=(8,)))
+    regression.regress(policy, inputs.numpy(), targets.numpy(), epochs=2, batch_size=8,
+                       learning_rate=1e-2, **seed)
+    return torch.cat([p.detach().reshape(-1) for p in policy.parameters()]), torch.rand(1)
+  (default, after), (zero, _), (one, _) = fit(), fit(seed=0), fit(seed=1)
+  assert torch.equal(default, zero) and not torch.equal(default, one)  # seed 0 by default,
+  torch.manual_seed(1)
+  networks.GaussianPolicy(networks.NetworkConfig(('x',), 3, 2, hidden=(8,)))
+  assert torch.equal(after, torch.rand(1))  # and torch's global generator is left alone.
