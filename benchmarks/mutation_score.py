@@ -80,6 +80,22 @@ EQUIVALENT = {
     'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_33': 'fused=None: the same update.',
     'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_35': 'fused left out: the same update.',
     'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_48': 'fused=False: the same update.',
+    'agents.learners.sac.xǁSquashedGaussianPolicyǁ_heads__mutmut_8': 'chunk(dim=+1) of the '
+                                                                      '2-D output is dim=-1.',
+    'agents.learners.sac.xǁSquashedGaussianPolicyǁsample_features__mutmut_29': 'sum(+1) of a '
+                                                                               '2-D log-prob.',
+    'agents.learners.sac.xǁTwinCriticǁforward__mutmut_20': 'cat(+1) of 2-D features is cat(-1).',
+    'agents.learners.sac.xǁTwinCriticǁforward__mutmut_44': 'The bias is [num, 1, 1]: squeeze(1) '
+                                                           'leaves [num, 1], as squeeze(-1) does.',
+    'agents.learners.sac.xǁTwinCriticǁforward__mutmut_45': 'squeeze(-2) of [num, 1, 1]: the same.',
+    'agents.learners.sac.xǁSACLearnerǁ_update__mutmut_13': 'mean(+1) of the [num, batch] errors '
+                                                           'is mean(-1).',
+    'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_68': "float('NAN') is float('nan').",
+    'agents.learners.sac.xǁSACLearnerǁ__init____mutmut_69': 'A 7th placeholder metric: the '
+                                                            'metrics zip six names with them.',
+    'agents.learners.sac.xǁSACActorǁupdate__mutmut_1': 'update() does not read `wait`: weights '
+                                                       'are taken in place, there is nothing to '
+                                                       'wait for.',
 }
 
 _KILLED = {1, 3, 36, 24, -24, 152, 255, 37}  # Test failures and timeouts (mutmut's codes).

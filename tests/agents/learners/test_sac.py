@@ -267,3 +267,108 @@ def test_the_target_of_a_fall_is_the_reward_and_a_time_limit_bootstraps():
   # The sampled batch and noise differ from this estimate's, so compare with its spread.
   assert abs(bootstrap - 0.99 * float(soft.mean())) < 4 * float(soft.std()) + 1e-3
   assert abs(bootstrap) > 1e-3
+
+
+def test_the_target_is_the_scaled_reward_plus_the_discounted_next_value():
+  # Frozen target critics (tau 0) that answer 1 everywhere, a temperature that stays ~0 and a
+  # policy of ~0 spread: y = 2 * 0.7 + 0.99 * 1 on every sample.
+  learner, _ = _filled_learner(table=_constant_table(1.0), reward_scale=2.0, tau=0.0,
+                               initial_alpha=1e-8, alpha_learning_rate=0.0,
+                               log_std_bounds=(-20.0, -20.0))
+  with torch.no_grad():
+    learner.target_critic.weights[-1].zero_()
+    learner.target_critic.biases[-1].fill_(1.0)
+  assert learner.step()['target_q'] == pytest.approx(2.0 * 0.7 + 0.99 * 1.0, rel=1e-5)
+
+
+def test_the_network_is_relu_layers_of_the_configs_sizes():
+  config = sac.network_config(('x',), 3, 2, sac.SACConfig(hidden=(16, 8)))
+  assert config.hidden == (16, 8) and config.activation == 'relu'
+
+
+def test_the_policy_squashes_its_log_std_into_the_bounds_and_acts_tanh_of_its_mean():
+  config = _network(action_dim=3, hidden=(8,))
+  policy = sac.SquashedGaussianPolicy(config, log_std_bounds=(-4.0, 1.0))
+  with torch.no_grad():
+    policy.net.out.weight.zero_()
+    policy.net.out.bias.copy_(torch.tensor([0.5, -0.2, 0.1, 0.0, 30.0, -30.0]))
+  mean, log_std = policy._heads(torch.zeros(1, 3))  # pylint: disable=protected-access
+  torch.testing.assert_close(mean, torch.tensor([[0.5, -0.2, 0.1]]))
+  torch.testing.assert_close(log_std, torch.tensor([[-1.5, 1.0, -4.0]]))  # Mid, high, low.
+  torch.testing.assert_close(policy(torch.zeros(1, 3)), torch.tanh(mean))
+
+
+def test_the_policy_network_is_the_configs_with_a_small_last_layer():
+  config = networks.NetworkConfig(obs_keys=('x',), obs_dim=3, action_dim=2, hidden=(8,),
+                                  activation='relu', noise_hidden=0.1)
+  torch.manual_seed(0)
+  policy = sac.SquashedGaussianPolicy(config)
+  torch.manual_seed(0)
+  expected = networks.NoisyMLP(3, (8,), 4, 'relu', 0.1, out_gain=0.01)
+  assert policy.net.noise_hidden == 0.1
+  for a, b in zip(policy.net.parameters(), expected.parameters()):
+    assert torch.equal(a, b)
+
+
+def test_the_twin_critics_layers_and_their_uniform_initialisation():
+  torch.manual_seed(0)
+  critic = sac.TwinCritic(5, (2, 16))
+  assert [tuple(w.shape) for w in critic.weights] == [(2, 5, 2), (2, 2, 16), (2, 1, 16)]
+  assert [tuple(b.shape) for b in critic.biases] == [(2, 1, 2), (2, 1, 16), (2, 1, 1)]
+  for fan_in, w, b in zip((5, 2, 16), critic.weights, critic.biases):
+    bound = 1 / np.sqrt(fan_in)  # nn.Linear's: U(-1/sqrt(fan_in), 1/sqrt(fan_in)).
+    for x in (w.detach(), b.detach()):
+      assert float(x.abs().max()) <= bound
+    assert float(w.detach().min()) < 0 < float(w.detach().max())
+  assert float(critic.biases[1].detach().min()) < 0 < float(critic.biases[1].detach().max())
+
+
+def test_the_learner_is_built_from_its_config():
+  config = sac.SACConfig(batch_size=16, warmup_steps=64, hidden=(32, 32), critic_learning_rate=1e-3,
+                         actor_learning_rate=2e-3, alpha_learning_rate=3e-3,
+                         log_std_bounds=(-3.0, 1.0))
+  learner = sac.SACLearner(_network(), replay.ReplayTable(1000, 3, 2), config)
+  assert [g['lr'] for g in learner.optimizer.param_groups] == [1e-3, 2e-3, 3e-3]
+  assert not any(p.requires_grad for p in learner.target_critic.parameters())
+  assert learner.policy._low == -3.0 and learner.policy._high == 1.0  # pylint: disable=protected-access
+  assert learner._target_entropy == -2.0  # pylint: disable=protected-access
+  other = sac.SACLearner(_network(), replay.ReplayTable(1000, 3, 2),
+                         sac.SACConfig(hidden=(32, 32), target_entropy=-0.5))
+  assert other._target_entropy == -0.5  # pylint: disable=protected-access
+  assert set(learner.get_variables(['critic'])[0]) == set(learner.critic.state_dict())
+  state = learner.save()
+  assert sac.SACConfig.from_dict(state['config']) == config
+  assert state['config']['hidden'] == [32, 32]  # Plain values: a list, not a tuple.
+
+
+def test_two_learners_of_one_seed_make_the_same_updates():
+  table = replay.ReplayTable(1000, 3, 2)
+  table.add(_random_transitions(np.random.default_rng(0), 96))
+  a, _ = _filled_learner(table=table)
+  b, _ = _filled_learner(table=table)
+  metrics = a.step()
+  assert metrics == b.step() and metrics['learner_updates'] == a.num_updates == 32
+  for x, y in zip(a.policy.parameters(), b.policy.parameters()):
+    assert torch.equal(x, y)
+
+
+def test_the_normaliser_sees_every_transition_from_the_first():
+  learner, _ = _filled_learner()
+  learner.step()
+  assert float(learner.policy.normalizer.count) == pytest.approx(96, abs=1e-3)
+
+
+def test_the_actor_samples_from_the_policy_by_default_and_acts_its_mean_when_asked():
+  policy = sac.SquashedGaussianPolicy(_network())
+  obs = {'x': np.random.default_rng(0).normal(size=(4, 3)).astype(np.float32)}
+  torch.manual_seed(7)
+  action = sac.SACActor(policy).select_action(obs)  # No warm-up by default: the policy's.
+  torch.manual_seed(7)
+  with torch.no_grad():
+    np.testing.assert_array_equal(action, policy.sample(torch.from_numpy(obs['x']))[0].numpy())
+    np.testing.assert_array_equal(sac.SACActor(policy, deterministic=True).select_action(obs),
+                                  policy(torch.from_numpy(obs['x'])).numpy())
+  # The warm-up's uniform actions come from the seed, 0 by default.
+  warm = lambda **seed: sac.SACActor(policy, warmup_steps=5, **seed).select_action(obs)
+  np.testing.assert_array_equal(warm(), warm(seed=0))
+  assert not np.array_equal(warm(seed=0), warm(seed=1))
