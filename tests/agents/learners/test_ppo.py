@@ -107,7 +107,9 @@ def test_a_negative_std_floor_is_refused():
 
 def test_ppo_learns_reach_far_beyond_random():
   torch.manual_seed(0)
-  random_return = _mean_return(lambda ts: np.random.uniform(-1, 1, 1))
+  # Its own generator: numpy's global one is in whatever state earlier tests left it.
+  rng = np.random.default_rng(0)
+  random_return = _mean_return(lambda ts: rng.uniform(-1, 1, 1))
   config = ppo.PPOConfig(rollout_length=32, num_epochs=4, num_minibatches=4,
                          learning_rate=1e-3, reward_scale=1.0, anneal_learning_rate=False)
   adder = adders.RolloutAdder(config.rollout_length)

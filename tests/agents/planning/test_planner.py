@@ -2,6 +2,8 @@
 the tasks' rewards (which tests/locogen_suite/test_locogen_ant_rollouts.py checks on one state and on batches).
 """
 
+import itertools
+
 from dm_control import suite
 import mujoco
 import numpy as np
@@ -292,3 +294,188 @@ def test_each_cost_term_on_its_own_has_its_documented_value_and_sign():
     assert distances.min() > 1.0  # So the cap binds.
   finally:
     planner.close()
+
+
+def _stubbed_planner(monkeypatch, proposal=None, **options):
+  """A planner whose rollouts are skipped and whose cost is a known function of the controls:
+  the squared distance of each control from 0.3, so every update can be worked out by hand."""
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x')
+  env.reset()
+  config = planner_lib.PlannerConfig(**dict(dict(horizon=0.3, num_samples=8, num_knots=3,
+                                                 noise=0.5, nthread=0), **options))
+  planner = planner_lib.Planner(env.physics, env.task, env.control_timestep(), config,
+                                proposal=proposal)
+  monkeypatch.setattr(planner, '_rollout', lambda: None)
+  monkeypatch.setattr(planner, '_hold', lambda: None)
+  monkeypatch.setattr(planner, 'costs', lambda states, sensordata, controls, goal:
+                      ((controls - 0.3) ** 2).sum(axis=(1, 2)))
+  clock = iter(range(1000))
+  monkeypatch.setattr(planner_lib.time, 'perf_counter', lambda: float(next(clock)))
+  return planner
+
+
+def _check_samples(planner, nominal, std, proposed=None):
+  """The samples of the last iteration: the nominal, a proposal, then clipped noise."""
+  knots, controls = planner._knots, planner._controls  # pylint: disable=protected-access
+  low, high = planner._low, planner._high  # pylint: disable=protected-access
+  np.testing.assert_array_equal(knots[0], nominal)
+  first = 1 if proposed is None else 2
+  np.testing.assert_allclose(knots[first:], np.clip(
+      nominal + std * planner._noise, low, high))  # pylint: disable=protected-access
+  expected = np.clip(np.einsum('tk,skn->stn', planner._weights, knots), low, high)  # pylint: disable=protected-access
+  if proposed is not None:
+    expected[1] = proposed
+    np.testing.assert_allclose(knots[1], planner._projection @ proposed)  # pylint: disable=protected-access
+  np.testing.assert_allclose(controls, expected)
+
+
+def test_mppi_moves_the_nominal_to_the_costs_softmax_of_the_samples(monkeypatch):
+  planner = _stubbed_planner(monkeypatch, method='mppi', temperature=0.5)
+  for _ in range(2):
+    nominal = planner.nominal
+    best = planner._iterate(None, None)  # pylint: disable=protected-access
+    _check_samples(planner, nominal, 0.5)  # MPPI samples with the fixed noise.
+    costs = planner.last_costs
+    assert best == int(np.argmin(costs))
+    weights = np.exp(-(costs - costs.min()) / 0.5)
+    np.testing.assert_allclose(planner.nominal, np.tensordot(
+        weights / weights.sum(), planner._knots, axes=1))  # pylint: disable=protected-access
+  # One tick of the fake clock for each phase, each iteration: the timings add up.
+  assert planner.timings['sampling'] == planner.timings['rollout'] == 2.0
+  assert planner.timings['cost'] == 2.0
+
+
+def test_cem_refits_the_mean_and_spread_of_its_elites(monkeypatch):
+  # 8 samples x 0.2 = 1.6 rounds to 2: the two best.
+  planner = _stubbed_planner(monkeypatch, method='cem', elite_fraction=0.2, min_noise=0.05)
+  std = np.full((3, 8), 0.5)
+  for _ in range(2):  # The second round samples with the spread the first refitted.
+    nominal = planner.nominal
+    planner._iterate(None, None)  # pylint: disable=protected-access
+    _check_samples(planner, nominal, std)
+    elites = planner._knots[np.argsort(planner.last_costs)[:2]]  # pylint: disable=protected-access
+    np.testing.assert_allclose(planner.nominal, elites.mean(0))
+    std = np.maximum(elites.std(0), 0.05)
+    np.testing.assert_allclose(planner._std, std)  # pylint: disable=protected-access
+  assert (std > 0.05).any()  # Not all at the floor: the spread was refitted.
+
+
+def test_the_sampling_method_keeps_the_best_sample_and_a_proposal_is_sample_1(monkeypatch):
+  planner = _stubbed_planner(monkeypatch, proposal=lambda observation: np.zeros(8))
+  proposed = np.full((planner.steps, 8), 0.3)  # The cost's optimum: the best sample.
+  best = planner._iterate(proposed, None)  # pylint: disable=protected-access
+  _check_samples(planner, np.zeros((3, 8)), 0.5, proposed)
+  assert best == 1
+  np.testing.assert_allclose(planner.nominal, planner._projection @ proposed)  # pylint: disable=protected-access
+
+
+def _stubbed_policy(monkeypatch, task='goto', **kwargs):
+  """An MPCPolicy on a fake clock (perf_counter counts 0, 1, 2, ...) whose planner's plans are
+  known: plan n is 3 steps of actions n, n + 0.01, n + 0.02."""
+  clock = itertools.count()
+  monkeypatch.setattr(planner_lib.time, 'perf_counter', lambda: float(next(clock)))
+  env = locogen_suite.load('locogen_ant', task, task_kwargs={'random': 1})
+  policy = planner_lib.mpc_policy(env, **dict(_FAST, nthread=0), replan_every=2, **kwargs)
+  calls = {'goals': [], 'advanced': [], 'resets': 0}
+
+  def plan(physics, goal=None):
+    calls['goals'].append(goal)
+    policy.planner.plans += 1
+    n = policy.planner.plans
+    return np.full((3, 8), float(n)) + np.arange(3)[:, None] * 0.01
+
+  def reset():
+    calls['resets'] += 1
+
+  monkeypatch.setattr(policy.planner, 'plan', plan)
+  monkeypatch.setattr(policy.planner, 'advance', calls['advanced'].append)
+  monkeypatch.setattr(policy.planner, 'reset', reset)
+  return env, policy, calls
+
+
+def test_the_mpc_policy_acts_its_plan_replans_when_it_runs_out_and_counts_its_time(
+    monkeypatch, capsys):
+  env, policy, calls = _stubbed_policy(monkeypatch, verbose=True, report_every=4.0)
+  first = env.reset()
+  middle = env.step(np.zeros(8))
+  actions = [policy(first)] + [policy(middle) for _ in range(3)]
+  # replan_every 2 of each 3-step plan: plan 1's first two actions, then plan 2's.
+  assert [a[0] for a in actions] == pytest.approx([1.0, 1.01, 2.0, 2.01])
+  assert calls['advanced'] == [2] and calls['resets'] == 1
+  goal = env.physics.goal_position()
+  assert len(calls['goals']) == 2 and all(np.array_equal(g, goal) for g in calls['goals'])
+  # Each call spans one tick (start, end) and starts two ticks after the last one did.
+  stats = policy.stats()
+  assert stats['steps'] == 4 and stats['plans'] == 2
+  assert stats['policy_seconds'] == 4.0 and stats['ms_per_plan'] == 2000.0
+  assert policy.loop_seconds == 6.0 and policy.loop_real_time_factor == pytest.approx(
+      3 * env.control_timestep() / 6.0)
+  # verbose: a summary on stderr when report_every (4) seconds have passed: at ends 4 and 8.
+  assert capsys.readouterr().err.count('mpc: ') == 2
+  policy.planner.timings['proposal'] = 0.5
+  assert ', proposal 250.0' in policy.summary() and ', prior' not in policy.summary()
+  policy.planner.timings['prior'] = 0.2
+  assert policy.summary().endswith(', proposal 250.0, prior 100.0')
+  # A new episode forgets the plan, and the call from the last episode's is not a loop step.
+  policy(env.reset())
+  assert calls['resets'] == 2 and calls['advanced'] == [2] and policy.stats()['plans'] == 3
+  assert policy.loop_seconds == 6.0
+  capsys.readouterr()
+  policy.close()
+  assert capsys.readouterr().err == policy.summary() + '\n'
+
+
+def test_a_task_without_a_goal_plans_without_one(monkeypatch, capsys):
+  env, policy, calls = _stubbed_policy(monkeypatch, task='walk_pos_x')
+  policy(env.reset())
+  assert calls['goals'] == [None]
+  policy.close()
+  assert capsys.readouterr().err == ''  # Not verbose by default.
+
+
+def test_mpc_policy_builds_its_planner_from_the_preset_the_options_and_its_networks():
+  env = locogen_suite.load('locogen_ant', 'walk_pos_x')
+  proposal, prior = (lambda observation: np.zeros(8)), (lambda observations: np.zeros((1, 8)))
+  policy = planner_lib.mpc_policy(env, 'responsive', proposal=proposal, prior=prior,
+                                  num_samples=8, nthread=0, prior_cost=0.1)
+  try:
+    assert policy.config.replan_every == 1 and policy.config.num_samples == 8
+    assert policy.planner.config is policy.config
+    assert policy.planner._proposal is proposal and policy.planner._prior is prior  # pylint: disable=protected-access
+    assert policy._report_every == 10.0 and policy._verbose is False  # pylint: disable=protected-access
+  finally:
+    policy.close()
+
+
+def test_advance_shifts_cems_spread_with_the_nominal(monkeypatch):
+  planner = _stubbed_planner(monkeypatch, method='cem', num_knots=3)
+  spread = np.random.default_rng(0).uniform(0.1, 0.9, (3, 8))
+  planner._std = spread.copy()  # pylint: disable=protected-access
+  planner.advance(1)
+  shift = planner_lib.interpolation_matrix(planner._knot_times, planner._knot_times + 1,  # pylint: disable=protected-access
+                                           'linear')
+  np.testing.assert_allclose(planner._std, shift @ spread)  # pylint: disable=protected-access
+
+
+def test_controls_are_clipped_to_the_range_on_both_sides(monkeypatch):
+  planner = _stubbed_planner(monkeypatch)
+  controls = planner.controls(np.array([[5.0] * 4 + [-5.0] * 4] * 3))
+  np.testing.assert_array_equal(controls[:, :4], np.broadcast_to(planner._high[:4], (planner.steps, 4)))  # pylint: disable=protected-access
+  np.testing.assert_array_equal(controls[:, 4:], np.broadcast_to(planner._low[4:], (planner.steps, 4)))  # pylint: disable=protected-access
+
+
+@pytest.mark.parametrize('method', ['sampling', 'mppi'])
+def test_a_winning_proposal_is_played_as_it_was_proposed_by_the_sampling_method(monkeypatch,
+                                                                               method):
+  planner = _stubbed_planner(monkeypatch, proposal=lambda observation: np.zeros(8),
+                             method=method)
+  proposed = np.full((planner.steps, 8), 0.3)
+  proposed[0] = 0.29  # Off the knots' lines: its projection is not itself.
+  monkeypatch.setattr(planner, '_capture', lambda physics: None)
+  monkeypatch.setattr(planner, '_propose', lambda physics: proposed)
+  plan = planner.plan(None)
+  if method == 'sampling':
+    np.testing.assert_array_equal(plan, proposed)
+  else:  # MPPI's weighted mean is played, as the knots give it.
+    np.testing.assert_allclose(plan, planner.controls(planner.nominal))
+    assert not np.array_equal(plan, proposed)
