@@ -8,17 +8,21 @@ each target runs mutmut with its mirrored test paths as the only tests: mutmut 3
 run, for each mutant, every test that happened to execute the mutated function.
 
 Each target runs in a folder of its own (--work, default a temporary one; given, a killed run
-continues where it stopped, as mutmut does): a copy of the checkout's tracked files, with a
+continues where it stopped, and a run after a change re-tests only the mutants that the changed
+sources and tests can affect, as mutmut 3 does): a copy of the checkout's tracked files, with a
 [tool.mutmut] section naming the target's sources and tests. Mutants of messages and
-docstrings are left out of the score: a mutant is one when the code it changes (mutmut records
-its span) lies wholly inside a message, that is a string literal or f-string of a `raise`, an
-`assert`'s message, the text of a warning or log call, or a docstring. A mutant that drops a
-raise, or changes what is raised, when, or a warning's other arguments, is scored. They are
-counted apart, as are equivalent mutants, listed in `EQUIVALENT` with why.
+docstrings are left out of the score: a mutant is one when every node it changes (its function
+beside mutmut's copy of the original) lies inside a message, that is a string literal or
+f-string of a `raise`, an `assert`'s message, an exception it builds, the text of a warning or
+log call, or a docstring. A mutant that drops a raise, or changes what is raised, when, or a
+warning's other arguments, is scored. They are counted apart, as are equivalent mutants,
+listed in `EQUIVALENT` with why. Segfaults are not scored either: mutmut forks each run from a
+process that has started threads (MuJoCo's rollout pool, Ray), and a child can crash for that
+alone.
 
-Writes OUT/TARGET.json (every mutant's status and diff) and prints, per target, killed / scored
-and the survivors' diffs. A run takes hours on 2 cores: run it between trainings, a target at a
-time, never beside one.
+Writes OUT/TARGET.json (every mutant's status, and the survivors' diffs) and prints, per
+target, killed / scored and the survivors' diffs. On 2 cores checkpointing takes about 6
+minutes, learners 20 and planning 35: run them between trainings, never beside one.
 """
 
 import ast
@@ -244,10 +248,11 @@ def _source_file(folder, mutant):
 def _run_target(name, work):
   sources, tests = TARGETS[name]
   folder = os.path.join(work, name)
-  if not os.path.isdir(folder):
-    os.makedirs(folder)
-    _copy_checkout(folder)
-    _write_config(folder, sources, tests)
+  # Refreshed on every run: mutmut then re-tests what changed in the sources and tests since
+  # its last run in this folder, and keeps the rest of its verdicts.
+  os.makedirs(folder, exist_ok=True)
+  _copy_checkout(folder)
+  _write_config(folder, sources, tests)
   print(f'[{name}] mutmut run in {folder}: sources {sources}, tests {tests}', flush=True)
   # mutmut forks each mutant's test run from one process that has imported torch: with torch's
   # OpenMP pool started in the parent, the children hang until mutmut's timeout.
