@@ -110,3 +110,23 @@ def test_ray_actors_give_the_labels_of_local_collection():
   for key in ('inputs', 'labels', 'actions'):
     np.testing.assert_array_equal(got[key], expected[key], err_msg=key)
   assert got['steps'] == expected['steps']
+
+
+@pytest.mark.parametrize('field, value', [
+    ('episode_steps', 1), ('jump_every', 0.0), ('stop_chance', 0.0), ('stop_chance', 1.0),
+    ('jump_distance', (0.0, 0.0)), ('jump_distance', (2.0, 2.0)),
+])
+def test_a_label_config_at_each_limit_is_valid(field, value):
+  labels.LabelConfig(**{field: value}).validate()
+
+
+@pytest.mark.parametrize('field, value', [
+    ('episode_steps', 0), ('jump_every', -0.1), ('stop_chance', -0.01), ('stop_chance', 1.01),
+    ('jump_distance', (-0.1, 1.0)), ('jump_distance', (2.0, 1.9)),
+    # The planner's own limits, checked through it.
+    ('temperature', 0.0), ('iterations', 0), ('num_samples', 0), ('horizon', 0.0),
+    ('noise', -0.1),
+])
+def test_a_label_config_past_a_limit_is_refused(field, value):
+  with pytest.raises(ValueError):
+    labels.LabelConfig(**{field: value}).validate()
