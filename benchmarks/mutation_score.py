@@ -264,23 +264,23 @@ def _run_target(name, work):
   rows = []
   for mutant, (code, line) in sorted(_results(folder).items()):
     row = {'mutant': mutant, 'exit_code': code, 'line': line}
-    if code in _KILLED:
+    path = _source_file(os.path.join(folder, 'mutants'), mutant)
+    if path and path not in modules:
+      with open(path) as f:
+        source = f.read()
+      modules[path] = source, _functions(source)
+    function_name = mutant.split('.')[-1]
+    # Messages are left out whether a test caught them or not: the score is of behaviour.
+    if path and _is_message_mutant(modules[path][1], function_name):
+      row['status'] = 'message'
+    elif code in _KILLED:
       row['status'] = 'killed'
     elif code in _SURVIVED or code in _NO_TESTS:
       row['status'] = 'survived' if code in _SURVIVED else 'no tests'
-      path = _source_file(os.path.join(folder, 'mutants'), mutant)
-      if path and path not in modules:
-        with open(path) as f:
-          source = f.read()
-        modules[path] = source, _functions(source)
-      function_name = mutant.split('.')[-1]
-      if path and _is_message_mutant(modules[path][1], function_name):
-        row['status'] = 'message'
-      else:
-        row['diff'] = _diff(*modules[path], function_name) if path else ''
-        if mutant in EQUIVALENT:
-          row['status'] = 'equivalent'
-          row['why'] = EQUIVALENT[mutant]
+      row['diff'] = _diff(*modules[path], function_name) if path else ''
+      if mutant in EQUIVALENT:
+        row['status'] = 'equivalent'
+        row['why'] = EQUIVALENT[mutant]
     else:
       row['status'] = f'not scored (exit code {code})'
     rows.append(row)

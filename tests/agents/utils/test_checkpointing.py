@@ -339,6 +339,7 @@ def _too_many(path, *keys):
 def test_an_error_names_the_value_that_passed_a_limit(tmp_path):
   path = str(tmp_path / 'values.pt')
   assert _too_many(path, 'net', 'layers') == "net['layers']"
+  assert _too_many(path, 'net', 'a', 'b') == "net['a']['b']"
   assert _too_many(path, 7, 'w') == "7['w']"  # A key that is not a string, by its repr.
   assert _too_many(path, 'k' * 66, 'm' * 10) == 'k' * 66 + "['mmmmmmmmmm']"  # 80: in full.
   long = 'k' * 67 + "['mmmmmmmmmm']"  # 81: shortened to one readable line.
