@@ -100,6 +100,15 @@ EQUIVALENT = {
     'agents.learners.sac.xǁSACActorǁupdate__mutmut_1': 'update() does not read `wait`: weights '
                                                        'are taken in place, there is nothing to '
                                                        'wait for.',
+    'agents.learners.ppo.xǁPPOLearnerǁstep__mutmut_107': 'A ratio at exactly 1 +- clip_epsilon '
+                                                         'counted as clipped: in float32 one '
+                                                         'never lands there.',
+    'agents.learners.on_policy.x_explained_variance__mutmut_13': "float('NAN') is "
+                                                                 "float('nan').",
+    'agents.learners.regression.x_regress__mutmut_17': 'batches starts at 1: it is reset to 0 '
+                                                       'by every epoch, and with no epoch the '
+                                                       'loss sum 0 / 1 is still 0.',
+    'agents.learners.regression.x_regress__mutmut_44': 'sum(+1) of the 2-D squared errors.',
 }
 
 _KILLED = {1, 3, 36, 24, -24, 152, 255, 37}  # Test failures and timeouts (mutmut's codes).

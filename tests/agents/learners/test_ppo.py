@@ -328,6 +328,7 @@ def test_one_update_is_the_papers_loss_written_out():
     assert metrics[name] == pytest.approx(reference, rel=1e-4, abs=1e-6), name
   assert metrics['batch_size'] == n == 12 and metrics['learning_rate'] == 1e-3
   assert metrics['learner_updates'] == 1
+  assert float(learner.policy.normalizer.count) > 12  # Its statistics took in the rollout.
   for ours, theirs in ((learner.policy, policy), (learner.value, value)):
     for (name, a), b in zip(ours.named_parameters(), theirs.parameters()):
       torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6, msg=name)

@@ -113,3 +113,26 @@ def test_the_policy_is_built_by_make_policy():
   learner = reinforce.ReinforceLearner(network, adders.RolloutAdder(4),
                                        make_policy=lambda config: built)
   assert learner.policy is built
+
+
+def test_the_seed_draws_the_networks_0_by_default():
+  network = networks.NetworkConfig(obs_keys=('state',), obs_dim=3, action_dim=2, hidden=(8,))
+  weights = lambda learner: torch.cat([p.detach().reshape(-1) for p in learner.policy.parameters()])
+  build = lambda **seed: reinforce.ReinforceLearner(network, adders.RolloutAdder(4), **seed)
+  assert torch.equal(weights(build()), weights(build(seed=0)))
+  assert not torch.equal(weights(build(seed=0)), weights(build(seed=3)))
+
+
+def test_no_value_epochs_fit_no_value():
+  network = networks.NetworkConfig(obs_keys=('state',), obs_dim=2, action_dim=1, hidden=(8,))
+  learner = reinforce.ReinforceLearner(network, adders.RolloutAdder(4),
+                                       reinforce.ReinforceConfig(value_epochs=0))
+  rng = np.random.RandomState(0)
+  rollout = {'observation': rng.normal(size=(4, 2, 2)).astype(np.float32),
+             'action': rng.normal(size=(4, 2, 1)).astype(np.float32),
+             'log_prob': np.zeros((4, 2), np.float32),
+             'reward': rng.uniform(size=(4, 2)).astype(np.float32),
+             'discount': np.ones((4, 2), np.float32), 'next_last': np.zeros((4, 2), np.float32),
+             'valid': np.ones((4, 2), np.float32),
+             'bootstrap_observation': {'state': np.zeros((2, 2), np.float32)}}
+  assert learner.step(rollout)['value_loss'] == 0.0

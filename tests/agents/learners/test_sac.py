@@ -278,7 +278,10 @@ def test_the_target_is_the_scaled_reward_plus_the_discounted_next_value():
   with torch.no_grad():
     learner.target_critic.weights[-1].zero_()
     learner.target_critic.biases[-1].fill_(1.0)
-  assert learner.step()['target_q'] == pytest.approx(2.0 * 0.7 + 0.99 * 1.0, rel=1e-5)
+  metrics = learner.step()
+  assert metrics['target_q'] == pytest.approx(2.0 * 0.7 + 0.99 * 1.0, rel=1e-5)
+  # A spread of e^-20 puts the density far above 1: the entropy, -E[log pi], is far below 0.
+  assert metrics['entropy'] < -30
 
 
 def test_the_network_is_relu_layers_of_the_configs_sizes():
@@ -324,11 +327,12 @@ def test_the_twin_critics_layers_and_their_uniform_initialisation():
 
 
 def test_the_learner_is_built_from_its_config():
-  config = sac.SACConfig(batch_size=16, warmup_steps=64, hidden=(32, 32), critic_learning_rate=1e-3,
+  # Rates other than Adam's default (1e-3), so that a group without its own would show.
+  config = sac.SACConfig(batch_size=16, warmup_steps=64, hidden=(32, 32), critic_learning_rate=4e-3,
                          actor_learning_rate=2e-3, alpha_learning_rate=3e-3,
                          log_std_bounds=(-3.0, 1.0))
   learner = sac.SACLearner(_network(), replay.ReplayTable(1000, 3, 2), config)
-  assert [g['lr'] for g in learner.optimizer.param_groups] == [1e-3, 2e-3, 3e-3]
+  assert [g['lr'] for g in learner.optimizer.param_groups] == [4e-3, 2e-3, 3e-3]
   assert not any(p.requires_grad for p in learner.target_critic.parameters())
   assert learner.policy._low == -3.0 and learner.policy._high == 1.0  # pylint: disable=protected-access
   assert learner._target_entropy == -2.0  # pylint: disable=protected-access
@@ -339,6 +343,14 @@ def test_the_learner_is_built_from_its_config():
   state = learner.save()
   assert sac.SACConfig.from_dict(state['config']) == config
   assert state['config']['hidden'] == [32, 32]  # Plain values: a list, not a tuple.
+
+
+def test_the_seed_draws_the_networks_0_by_default():
+  build = lambda **seed: sac.SACLearner(_network(), replay.ReplayTable(10, 3, 2),
+                                        sac.SACConfig(hidden=(32, 32)), **seed)
+  weights = lambda learner: torch.cat([p.detach().reshape(-1) for p in learner.policy.parameters()])
+  assert torch.equal(weights(build()), weights(build(seed=0)))
+  assert not torch.equal(weights(build(seed=0)), weights(build(seed=3)))
 
 
 def test_two_learners_of_one_seed_make_the_same_updates():
