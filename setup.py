@@ -55,6 +55,8 @@ setuptools.setup(
         'distributed': ['ray>=2.40.0,<3'],
         # A run writes TensorBoard logs (RUN/tb/) where tensorboard is installed, CSV always.
         'tensorboard': ['tensorboard>=2.22.0'],
+        # benchmarks/mutation_score.py only: it reads mutmut 3's mutant names and .meta files.
+        'mutation': ['mutmut>=3.10,<4'],
         'all': ['torch>=2.13.0', 'gymnasium>=1.0.0', 'shimmy[dm-control]>=2.0.0',
                 'imageio>=2.31.0', 'imageio-ffmpeg>=0.5.1', 'matplotlib>=3.7.5',
                 'stable-baselines3>=2.4.0', 'pytest>=7.4.4', 'ray>=2.40.0,<3',

@@ -50,7 +50,7 @@ _TARGETS_DONE_WHEN = {'checkpointing': 0.9, 'learners': 0.9, 'planning': 0.9, 's
 
 # Survivors that cannot change behaviour, by mutant name, with why. Filled in from the runs'
 # listings; a name that no longer exists is reported, so the list cannot go stale silently.
-_CK = 'agents.utils.checkpointing.'
+_CK, _PL = 'agents.utils.checkpointing.', 'agents.planning.'
 EQUIVALENT = {
     _CK + 'x__feed__mutmut_42': "'UTF-8' names the same codec as 'utf-8'.",
     _CK + 'x__check_sizes__mutmut_48': "Walking (key, item) of a list too: its keys are its "
@@ -109,6 +109,32 @@ EQUIVALENT = {
                                                        'by every epoch, and with no epoch the '
                                                        'loss sum 0 / 1 is still 0.',
     'agents.learners.regression.x_regress__mutmut_44': 'sum(+1) of the 2-D squared errors.',
+    # The planning's.
+    _PL + 'labels.xǁLabelConfigǁvalidate__mutmut_7': "The method left out: validation is the "
+                                                     "same for 'mppi' and the default.",
+    _PL + 'planner.x_parse_options__mutmut_18': "rpartition('='): the same for NAME=VALUE; an "
+                                                "item with two '=' is refused either way.",
+    _PL + 'planner.xǁMPCPolicyǁ__init____mutmut_43': 'getattr without a default: every task the '
+                                                     'planner accepts (check_task) has COMMAND.',
+    _PL + 'planner.xǁMPCPolicyǁ__init____mutmut_51': 'The first index 1: the first call replans '
+                                                     '(there is no plan) and sets it to 0.',
+    _PL + 'planner.xǁPlannerǁ_iterate__mutmut_8': "MPPI sampling with self._std: MPPI never "
+                                                  "refits it, so it holds config.noise (reset "
+                                                  "fills it, advance shifts a constant).",
+    _PL + 'planner.xǁPlannerǁ_prior_distance__mutmut_28': 'reshape(n, -2): numpy takes any '
+                                                          'negative size as the one inferred.',
+    _PL + 'planner.xǁPlannerǁ_prior_distance__mutmut_32': "The prior's float32 actions kept as "
+                                                          "float32: the distance to rounding.",
+    _PL + 'planner.xǁPlannerǁ_prior_distance__mutmut_34': 'The same as _prior_distance__mutmut_32.',
+    _PL + 'planner.xǁPlannerǁsimulate__mutmut_3': 'Controls kept in their dtype: they are cast '
+                                                  'to float64 as they are copied into the buffer.',
+    _PL + 'planner.xǁPlannerǁsimulate__mutmut_5': 'The same as simulate__mutmut_3.',
+    _PL + 'planner.xǁPlannerǁsimulate__mutmut_9': 'The unused rows (NaN for the first control) '
+                                                  'are rolled out but never returned.',
+    **{f'{_PL}planner.xǁMPCPolicyǁ{name}__mutmut_{n}': 'flush: when the summary reaches stderr, '
+                                                        'not what it says.'
+       for name, numbers in (('__call__', (46, 49, 50)), ('close', (4, 7, 8)))
+       for n in numbers},
 }
 
 _KILLED = {1, 3, 36, 24, -24, 152, 255, 37}  # Test failures and timeouts (mutmut's codes).
@@ -316,22 +342,24 @@ def main(argv):
     raise app.UsageError('--score_only scores the runs in --work: name it.')
   work = FLAGS.work or tempfile.mkdtemp(prefix='mutation_')
   os.makedirs(FLAGS.out, exist_ok=True)
+  seen, prefixes = set(), []
   try:
     for name in FLAGS.targets:
       rows = _run_target(name, work)
+      seen.update(row['mutant'] for row in rows)
+      prefixes.extend(source.removesuffix('.py').replace('/', '.') for source in TARGETS[name][0])
       summary = _summary(name, rows)
       summary['mutants'] = rows
       path = os.path.join(FLAGS.out, f'{name}.json')
-      with open(path + '.tmp', 'w') as f:
-        json.dump(summary, f, indent=1)
+      with open(path + '.tmp', 'w', encoding='utf-8') as f:
+        json.dump(summary, f, indent=1, ensure_ascii=False)
       os.replace(path + '.tmp', path)
       for row in rows:
         if row['status'] in ('survived', 'no tests'):
           print(f'--- {row["status"]}: {row["mutant"]}\n{row["diff"]}')
       print(f'[{name}] score {summary["score"]:.1%} (done when {summary["done_when"]:.0%}): '
             f'{summary["counts"]}; {path}', flush=True)
-    stale = [m for m in EQUIVALENT if not any(m in open(os.path.join(FLAGS.out, f'{t}.json')).read()
-                                               for t in FLAGS.targets)]
+    stale = [m for m in EQUIVALENT if m not in seen and any(m.startswith(p) for p in prefixes)]
     if stale:
       print(f'EQUIVALENT names no mutant of these runs: {stale}')
   finally:

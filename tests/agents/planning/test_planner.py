@@ -298,7 +298,8 @@ def test_each_cost_term_on_its_own_has_its_documented_value_and_sign():
 
 def _stubbed_planner(monkeypatch, proposal=None, **options):
   """A planner whose rollouts are skipped and whose cost is a known function of the controls:
-  the squared distance of each control from 0.3, so every update can be worked out by hand."""
+  1000 plus the squared distance of each control from 0.3, so every update can be worked out
+  by hand."""
   env = locogen_suite.load('locogen_ant', 'walk_pos_x')
   env.reset()
   config = planner_lib.PlannerConfig(**dict(dict(horizon=0.3, num_samples=8, num_knots=3,
@@ -307,8 +308,9 @@ def _stubbed_planner(monkeypatch, proposal=None, **options):
                                 proposal=proposal)
   monkeypatch.setattr(planner, '_rollout', lambda: None)
   monkeypatch.setattr(planner, '_hold', lambda: None)
+  # 1000 on top: MPPI's weights must not underflow where every cost is large.
   monkeypatch.setattr(planner, 'costs', lambda states, sensordata, controls, goal:
-                      ((controls - 0.3) ** 2).sum(axis=(1, 2)))
+                      1000 + ((controls - 0.3) ** 2).sum(axis=(1, 2)))
   clock = iter(range(1000))
   monkeypatch.setattr(planner_lib.time, 'perf_counter', lambda: float(next(clock)))
   return planner
@@ -329,12 +331,15 @@ def _check_samples(planner, nominal, std, proposed=None):
   np.testing.assert_allclose(controls, expected)
 
 
-def test_mppi_moves_the_nominal_to_the_costs_softmax_of_the_samples(monkeypatch):
-  planner = _stubbed_planner(monkeypatch, method='mppi', temperature=0.5)
+@pytest.mark.parametrize('interpolation', planner_lib.INTERPOLATIONS)
+def test_mppi_moves_the_nominal_to_the_costs_softmax_of_the_samples(monkeypatch, interpolation):
+  # Cubic splines overshoot their knots: the controls must be clipped again.
+  planner = _stubbed_planner(monkeypatch, method='mppi', temperature=0.5, noise=2.0,
+                             interpolation=interpolation)
   for _ in range(2):
     nominal = planner.nominal
     best = planner._iterate(None, None)  # pylint: disable=protected-access
-    _check_samples(planner, nominal, 0.5)  # MPPI samples with the fixed noise.
+    _check_samples(planner, nominal, 2.0)  # MPPI samples with the fixed noise.
     costs = planner.last_costs
     assert best == int(np.argmin(costs))
     weights = np.exp(-(costs - costs.min()) / 0.5)
@@ -345,17 +350,19 @@ def test_mppi_moves_the_nominal_to_the_costs_softmax_of_the_samples(monkeypatch)
   assert planner.timings['cost'] == 2.0
 
 
-def test_cem_refits_the_mean_and_spread_of_its_elites(monkeypatch):
-  # 8 samples x 0.2 = 1.6 rounds to 2: the two best.
-  planner = _stubbed_planner(monkeypatch, method='cem', elite_fraction=0.2, min_noise=0.05)
+@pytest.mark.parametrize('elite_fraction, elites', [(0.1, 2), (0.2, 2), (0.4, 3)])
+def test_cem_refits_the_mean_and_spread_of_its_elites(monkeypatch, elite_fraction, elites):
+  # 8 samples x the fraction, rounded, and never fewer than 2: 0.8 -> 2, 1.6 -> 2, 3.2 -> 3.
+  planner = _stubbed_planner(monkeypatch, method='cem', elite_fraction=elite_fraction,
+                             min_noise=0.05)
   std = np.full((3, 8), 0.5)
   for _ in range(2):  # The second round samples with the spread the first refitted.
     nominal = planner.nominal
     planner._iterate(None, None)  # pylint: disable=protected-access
     _check_samples(planner, nominal, std)
-    elites = planner._knots[np.argsort(planner.last_costs)[:2]]  # pylint: disable=protected-access
-    np.testing.assert_allclose(planner.nominal, elites.mean(0))
-    std = np.maximum(elites.std(0), 0.05)
+    best = planner._knots[np.argsort(planner.last_costs)[:elites]]  # pylint: disable=protected-access
+    np.testing.assert_allclose(planner.nominal, best.mean(0))
+    std = np.maximum(best.std(0), 0.05)
     np.testing.assert_allclose(planner._std, std)  # pylint: disable=protected-access
   assert (std > 0.05).any()  # Not all at the floor: the spread was refitted.
 
@@ -398,7 +405,10 @@ def test_the_mpc_policy_acts_its_plan_replans_when_it_runs_out_and_counts_its_ti
   env, policy, calls = _stubbed_policy(monkeypatch, verbose=True, report_every=4.0)
   first = env.reset()
   middle = env.step(np.zeros(8))
-  actions = [policy(first)] + [policy(middle) for _ in range(3)]
+  actions = [policy(first)]
+  assert policy.stats()['ms_per_plan'] == 1000.0  # One plan, one tick.
+  assert policy.summary().endswith(', sampling 0.00')  # No proposal, no prior: no more.
+  actions += [policy(middle) for _ in range(3)]
   # replan_every 2 of each 3-step plan: plan 1's first two actions, then plan 2's.
   assert [a[0] for a in actions] == pytest.approx([1.0, 1.01, 2.0, 2.01])
   assert calls['advanced'] == [2] and calls['resets'] == 1
@@ -445,6 +455,9 @@ def test_mpc_policy_builds_its_planner_from_the_preset_the_options_and_its_netwo
     assert policy._report_every == 10.0 and policy._verbose is False  # pylint: disable=protected-access
   finally:
     policy.close()
+  policy = planner_lib.MPCPolicy(env, planner_lib.make_config(**_FAST))
+  assert policy._report_every == 10.0 and policy._verbose is False  # pylint: disable=protected-access
+  policy.close()
 
 
 def test_advance_shifts_cems_spread_with_the_nominal(monkeypatch):
