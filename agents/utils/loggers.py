@@ -6,7 +6,9 @@ import itertools
 import math
 import os
 import sys
+import threading
 import time
+import weakref
 
 from agents.utils import files
 
@@ -188,12 +190,27 @@ def trim_csv(path, max_steps, key='steps'):
   return counts[0] - counts[1]
 
 
+# TensorBoard's writer threads. One that fails (a full disk) keeps its error for the main
+# thread's next write, which raises it and reports it in one line; the traceback that the thread
+# also prints would be a second report of the same error.
+_WRITER_THREADS = weakref.WeakSet()
+_default_excepthook = threading.excepthook
+
+
+def _excepthook(args):
+  if args.thread not in _WRITER_THREADS:
+    _default_excepthook(args)
+
+
 class TensorBoardLogger(Logger):
   """Writes scalars to TensorBoard, keyed by the counter `step_key`."""
 
   def __init__(self, logdir, label, step_key='steps'):
     from torch.utils import tensorboard  # pylint: disable=g-import-not-at-top
+    before = set(threading.enumerate())
     self._writer = tensorboard.SummaryWriter(logdir)
+    _WRITER_THREADS.update(set(threading.enumerate()) - before)
+    threading.excepthook = _excepthook
     self._label, self._step_key = label, step_key
 
   def write(self, values):

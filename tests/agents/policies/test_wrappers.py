@@ -12,7 +12,7 @@ from agents import policies
 from agents.envs import observations
 from agents.methods import takeover
 import locogen_suite
-from locogen_suite import locogen_ant
+from locogen_suite import frames
 from tests.agents.helpers import ant_policy as _ant_policy
 from tests.agents.helpers import primitive_files_of_one_network  # pylint: disable=unused-import
 
@@ -152,5 +152,5 @@ def test_a_primitive_walks_its_own_heading_whatever_the_task_commands(primitive_
   # The goal's command and any other give the same action: the network sees +y's.
   elsewhere = dict(goto.observation, command=np.array([0.3, -4.0]))
   np.testing.assert_array_equal(pos_y.actions(elsewhere), pos_y.actions(goto.observation))
-  along_y = locogen_ant.to_yaw_frame(goto.observation['torso_orientation'], (0.0, 1.0))
+  along_y = frames.to_yaw_frame(goto.observation['torso_orientation'], (0.0, 1.0))
   np.testing.assert_allclose(pos_y.observation(goto.observation)['command'], along_y)

@@ -5,6 +5,7 @@ import csv
 import io
 import os
 import sys
+import threading
 
 import pytest
 
@@ -152,3 +153,21 @@ def test_without_tensorboard_a_run_logs_csv_alone(tmp_path, monkeypatch):
   monkeypatch.setitem(sys.modules, 'torch.utils.tensorboard', None)  # Its import fails.
   assert loggers.make_tensorboard_logger(str(tmp_path / 'tb'), 'episodes') is None
   assert not os.path.exists(tmp_path / 'tb')
+
+
+def test_a_failed_tensorboard_writer_thread_leaves_its_report_to_the_main_thread(tmp_path,
+                                                                                monkeypatch):
+  # The whole path, a full disk, is tests/agents/test_run.py's real-full-disk test.
+  pytest.importorskip('tensorboard')
+  reported = []
+  monkeypatch.setattr(loggers, '_default_excepthook', reported.append)
+  before = set(loggers._WRITER_THREADS)  # pylint: disable=protected-access
+  logger = loggers.TensorBoardLogger(str(tmp_path), 'train')
+  try:
+    [writer] = set(loggers._WRITER_THREADS) - before  # pylint: disable=protected-access
+    other = threading.Thread(target=lambda: None)
+    for thread in (writer, other):
+      threading.excepthook(threading.ExceptHookArgs((OSError, OSError(28, 'full'), None, thread)))
+    assert [args.thread for args in reported] == [other]  # The writer's is left to its caller.
+  finally:
+    logger.close()
