@@ -46,6 +46,10 @@ TARGETS = {
     'planning': (['agents/planning/'], ['tests/agents/planning/']),
     'suite': (['locogen_suite/'], ['tests/locogen_suite/']),
 }
+# Tests that cannot run in mutmut's copy: the wheel test builds from `git ls-files`, and the copy
+# is no git checkout (it would also build a wheel for every mutant).
+_DESELECTED = {'suite': ['tests/locogen_suite/test_model_files.py::'
+                         'test_installed_wheel_loads_every_model_by_path']}
 _TARGETS_DONE_WHEN = {'checkpointing': 0.9, 'learners': 0.9, 'planning': 0.9, 'suite': 0.8}
 
 # Survivors that cannot change behaviour, by mutant name, with why. Filled in from the runs'
@@ -165,16 +169,17 @@ def _copy_checkout(destination):
       shutil.copy2(source, os.path.join(destination, name))
 
 
-def _write_config(folder, sources, tests):
+def _write_config(folder, sources, tests, deselected=()):
   """mutmut's section, added to the copy's pyproject.toml."""
   copied = sorted({name.split('/')[0] for name in os.listdir(folder)} -
-                  {'.git', 'mutants', 'pyproject.toml', 'setup.py'})
+                  {'.git', 'mutants', 'pyproject.toml'})
   with open(os.path.join(folder, 'pyproject.toml'), 'a') as f:
     f.write('\n[tool.mutmut]\n')
     f.write(f'source_paths = {json.dumps(sources)}\n')
     f.write(f'also_copy = {json.dumps(copied)}\n')
     f.write(f'pytest_add_cli_args_test_selection = {json.dumps(tests)}\n')
-    f.write('pytest_add_cli_args = ["-q", "-p", "no:cacheprovider"]\n')
+    arguments = ['-q', '-p', 'no:cacheprovider'] + [f'--deselect={test}' for test in deselected]
+    f.write(f'pytest_add_cli_args = {json.dumps(arguments)}\n')
 
 
 def _is_text(node):
@@ -287,7 +292,7 @@ def _run_target(name, work):
   # its last run in this folder, and keeps the rest of its verdicts.
   os.makedirs(folder, exist_ok=True)
   _copy_checkout(folder)
-  _write_config(folder, sources, tests)
+  _write_config(folder, sources, tests, _DESELECTED.get(name, ()))
   print(f'[{name}] mutmut run in {folder}: sources {sources}, tests {tests}', flush=True)
   # mutmut forks each mutant's test run from one process that has imported torch: with torch's
   # OpenMP pool started in the parent, the children hang until mutmut's timeout.
