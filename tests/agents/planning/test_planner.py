@@ -298,7 +298,7 @@ def test_each_cost_term_on_its_own_has_its_documented_value_and_sign():
 
 def _stubbed_planner(monkeypatch, proposal=None, **options):
   """A planner whose rollouts are skipped and whose cost is a known function of the controls:
-  1000 plus the squared distance of each control from 0.3, so every update can be worked out
+  1e5 plus the squared distance of each control from 0.3, so every update can be worked out
   by hand."""
   env = locogen_suite.load('locogen_ant', 'walk_pos_x')
   env.reset()
@@ -308,9 +308,9 @@ def _stubbed_planner(monkeypatch, proposal=None, **options):
                                 proposal=proposal)
   monkeypatch.setattr(planner, '_rollout', lambda: None)
   monkeypatch.setattr(planner, '_hold', lambda: None)
-  # 1000 on top: MPPI's weights must not underflow where every cost is large.
+  # 1e5 on top: MPPI's weights must not underflow where every cost is large.
   monkeypatch.setattr(planner, 'costs', lambda states, sensordata, controls, goal:
-                      1000 + ((controls - 0.3) ** 2).sum(axis=(1, 2)))
+                      1e5 + ((controls - 0.3) ** 2).sum(axis=(1, 2)))
   clock = iter(range(1000))
   monkeypatch.setattr(planner_lib.time, 'perf_counter', lambda: float(next(clock)))
   return planner
@@ -334,7 +334,7 @@ def _check_samples(planner, nominal, std, proposed=None):
 @pytest.mark.parametrize('interpolation', planner_lib.INTERPOLATIONS)
 def test_mppi_moves_the_nominal_to_the_costs_softmax_of_the_samples(monkeypatch, interpolation):
   # Cubic splines overshoot their knots: the controls must be clipped again.
-  planner = _stubbed_planner(monkeypatch, method='mppi', temperature=0.5, noise=2.0,
+  planner = _stubbed_planner(monkeypatch, method='mppi', temperature=20.0, noise=2.0,
                              interpolation=interpolation)
   for _ in range(2):
     nominal = planner.nominal
@@ -342,7 +342,7 @@ def test_mppi_moves_the_nominal_to_the_costs_softmax_of_the_samples(monkeypatch,
     _check_samples(planner, nominal, 2.0)  # MPPI samples with the fixed noise.
     costs = planner.last_costs
     assert best == int(np.argmin(costs))
-    weights = np.exp(-(costs - costs.min()) / 0.5)
+    weights = np.exp(-(costs - costs.min()) / 20.0)
     np.testing.assert_allclose(planner.nominal, np.tensordot(
         weights / weights.sum(), planner._knots, axes=1))  # pylint: disable=protected-access
   # One tick of the fake clock for each phase, each iteration: the timings add up.
