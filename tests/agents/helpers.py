@@ -28,6 +28,20 @@ RECORDED = ('walk_pos_x', 'walk_neg_y')  # The primitives that pool_file records
 # ---------------------------------------------------------------------------------------------
 # The reach task (tests/fake_envs.py).
 
+def random_rollout(obs_dim, action_dim, steps=4, envs=2, seed=0):
+  """A rollout as adders.RolloutAdder hands it to an on-policy learner: random observations
+  ('state'), actions, old log-probs and rewards in [0, 1], every step valid, none the last."""
+  rng = np.random.RandomState(seed)
+  return {'observation': rng.normal(size=(steps, envs, obs_dim)).astype(np.float32),
+          'action': rng.normal(size=(steps, envs, action_dim)).astype(np.float32),
+          'log_prob': rng.normal(size=(steps, envs)).astype(np.float32),
+          'reward': rng.uniform(size=(steps, envs)).astype(np.float32),
+          'discount': np.ones((steps, envs), np.float32),
+          'next_last': np.zeros((steps, envs), np.float32),
+          'valid': np.ones((steps, envs), np.float32),
+          'bootstrap_observation': {'state': rng.normal(size=(envs, obs_dim)).astype(np.float32)}}
+
+
 def reach_network(**kwargs):
   """The network of a policy for fake_envs.ReachEnv."""
   return networks.NetworkConfig(obs_keys=('state',), obs_dim=2, action_dim=1, hidden=(32, 32),

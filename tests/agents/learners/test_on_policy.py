@@ -8,6 +8,7 @@ import torch
 from agents import adders
 from agents import networks
 from agents.learners import on_policy
+from tests.agents import helpers
 
 
 def test_generalized_advantages_by_hand():
@@ -71,15 +72,9 @@ def _learner(**kwargs):
 
 
 def _rollout():
-  rng = np.random.RandomState(0)
-  valid = np.ones((4, 2), np.float32)
-  valid[3, 1] = 0  # A step after a run's end: left out.
-  return {'observation': rng.normal(size=(4, 2, 3)).astype(np.float32),
-          'action': rng.normal(size=(4, 2, 2)).astype(np.float32),
-          'log_prob': rng.normal(size=(4, 2)).astype(np.float32),
-          'reward': rng.uniform(size=(4, 2)).astype(np.float32),
-          'discount': np.ones((4, 2), np.float32), 'next_last': np.zeros((4, 2), np.float32),
-          'valid': valid, 'bootstrap_observation': {'state': np.zeros((2, 3), np.float32)}}
+  rollout = helpers.random_rollout(obs_dim=3, action_dim=2)
+  rollout['valid'][3, 1] = 0  # A step after a run's end: left out.
+  return rollout
 
 
 def test_the_samples_are_the_valid_steps_with_scaled_rewards_advantages_and_returns():
@@ -89,7 +84,8 @@ def test_the_samples_are_the_valid_steps_with_scaled_rewards_advantages_and_retu
   obs = torch.from_numpy(rollout['observation'])
   with torch.no_grad():
     values = learner.value(obs)
-    next_values = torch.cat([values[1:], learner.value(torch.zeros(1, 2, 3))])
+    next_values = torch.cat([values[1:], learner.value(torch.from_numpy(
+        rollout['bootstrap_observation']['state']))[None]])
   advantages = on_policy.generalized_advantages(
       torch.from_numpy(rollout['reward']) * 0.1, values, next_values, torch.ones(4, 2),
       torch.zeros(4, 2), 0.9, 0.8)

@@ -18,6 +18,7 @@ from agents import policies
 from agents.envs import vector_env
 from agents.learners import ppo
 from tests import fake_envs
+from tests.agents import helpers
 from tests.agents.helpers import mean_return as _mean_return
 from tests.agents.helpers import reach_network as _reach_network
 
@@ -199,14 +200,7 @@ def test_the_value_loss_and_the_entropy_bonus_of_a_hand_worked_case():
 
 def _log_std_after_one_update(entropy_cost):
   learner, _ = _reach_learner(entropy_cost=entropy_cost, num_epochs=1, num_minibatches=1)
-  rng = np.random.RandomState(0)
-  rollout = {'observation': rng.normal(size=(4, 2, 2)).astype(np.float32),
-             'action': rng.normal(size=(4, 2, 1)).astype(np.float32),
-             'log_prob': np.full((4, 2), -1.0, np.float32),
-             'reward': rng.uniform(size=(4, 2)).astype(np.float32),
-             'discount': np.ones((4, 2), np.float32), 'next_last': np.zeros((4, 2), np.float32),
-             'valid': np.ones((4, 2), np.float32),
-             'bootstrap_observation': {'state': np.zeros((2, 2), np.float32)}}
+  rollout = helpers.random_rollout(obs_dim=2, action_dim=1)
   learner.step(rollout)
   return float(learner.policy.log_std.detach().mean())
 
@@ -262,18 +256,13 @@ def _small_learner(total_updates=None, **overrides):
 
 def _small_rollout(learner, seed=0):
   """6 steps x 2 environments; old log-probs near the policy's, so some ratios are clipped."""
-  rng = np.random.RandomState(seed)
-  obs = rng.normal(size=(6, 2, 3)).astype(np.float32)
-  action = rng.normal(size=(6, 2, 2)).astype(np.float32)
+  rollout = helpers.random_rollout(obs_dim=3, action_dim=2, steps=6, seed=seed)
   with torch.no_grad():
-    log_prob = learner.policy.distribution(torch.from_numpy(obs)).log_prob(
-        torch.from_numpy(action)).sum(-1).numpy()
-  return {'observation': obs, 'action': action,
-          'log_prob': (log_prob + rng.normal(scale=0.3, size=(6, 2))).astype(np.float32),
-          'reward': rng.uniform(size=(6, 2)).astype(np.float32),
-          'discount': np.ones((6, 2), np.float32), 'next_last': np.zeros((6, 2), np.float32),
-          'valid': np.ones((6, 2), np.float32),
-          'bootstrap_observation': {'state': rng.normal(size=(2, 3)).astype(np.float32)}}
+    log_prob = learner.policy.distribution(torch.from_numpy(rollout['observation'])).log_prob(
+        torch.from_numpy(rollout['action'])).sum(-1).numpy()
+  noise = np.random.RandomState(seed + 1).normal(scale=0.3, size=(6, 2))
+  rollout['log_prob'] = (log_prob + noise).astype(np.float32)
+  return rollout
 
 
 def _reference_step(learner, rollout, seed):

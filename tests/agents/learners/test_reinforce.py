@@ -16,6 +16,7 @@ from agents.envs import vector_env
 from agents.learners import on_policy
 from agents.learners import reinforce
 from tests import fake_envs
+from tests.agents import helpers
 from tests.agents.helpers import mean_return as _mean_return
 from tests.agents.helpers import reach_network as _reach_network
 
@@ -53,24 +54,12 @@ def test_the_advantages_are_normalised_by_their_spread():
   assert float(loss) == pytest.approx(-np.mean([-1.0 * -a, -3.0 * a]), rel=1e-6)
 
 
-def _rollout(obs_dim, action_dim):
-  """4 steps x 2 environments of random observations, actions and rewards, none of them last."""
-  rng = np.random.RandomState(0)
-  return {'observation': rng.normal(size=(4, 2, obs_dim)).astype(np.float32),
-          'action': rng.normal(size=(4, 2, action_dim)).astype(np.float32),
-          'log_prob': np.zeros((4, 2), np.float32),
-          'reward': rng.uniform(size=(4, 2)).astype(np.float32),
-          'discount': np.ones((4, 2), np.float32), 'next_last': np.zeros((4, 2), np.float32),
-          'valid': np.ones((4, 2), np.float32),
-          'bootstrap_observation': {'state': rng.normal(size=(2, obs_dim)).astype(np.float32)}}
-
-
 def test_one_update_is_the_policy_gradient_then_the_value_fit_written_out():
   config = reinforce.ReinforceConfig(learning_rate=1e-2, discount=0.8, value_epochs=2,
                                      value_minibatches=2, max_grad_norm=1.0)
   network = networks.NetworkConfig(obs_keys=('state',), obs_dim=3, action_dim=2, hidden=(8,))
   learner = reinforce.ReinforceLearner(network, adders.RolloutAdder(4), config, seed=2)
-  rollout = _rollout(obs_dim=3, action_dim=2)
+  rollout = helpers.random_rollout(obs_dim=3, action_dim=2)
   # The reference: Monte Carlo returns (lambda 1) at the config's discount, from copies.
   policy, value = copy.deepcopy(learner.policy), copy.deepcopy(learner.value)
   optimizer = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()), lr=1e-2,
@@ -132,5 +121,5 @@ def test_no_value_epochs_fit_no_value():
   network = networks.NetworkConfig(obs_keys=('state',), obs_dim=2, action_dim=1, hidden=(8,))
   learner = reinforce.ReinforceLearner(network, adders.RolloutAdder(4),
                                        reinforce.ReinforceConfig(value_epochs=0))
-  rollout = _rollout(obs_dim=2, action_dim=1)
+  rollout = helpers.random_rollout(obs_dim=2, action_dim=1)
   assert learner.step(rollout)['value_loss'] == 0.0
