@@ -10,7 +10,8 @@ files are in --pretrained, and `mpc`, the sampling planner (agents/planning/plan
 --planner_episodes each, and the table says so. Every controller runs the same seeded episodes,
 at least --episodes per row; the rows
 are the protocols in agents/comparison/protocols.py (train, far, compass, moving, headings, turn,
-stand, push), or those --rows names.
+stand, push), or those --rows names: `--rows=terrain` runs goto on ground no controller was
+trained on (rough_gentle, rough_hard, obstacles; locogen_suite/terrain.py), `--rows=all` all.
 It writes OUT/compare.json, OUT/compare.md (the table it prints) and PNG plots: trajectories to a
 fan of goals, success against goal distance and, from the training logs the policy files name,
 learning curves. With --video it renders the best controller walking to a sequence of goals
@@ -112,10 +113,11 @@ def main(argv):
   del argv
   chosen = _controllers()
   methods = list(chosen)
-  rows = tuple(FLAGS.rows or protocols.ROWS)
-  unknown = [row for row in rows if row not in protocols.ROWS]
+  rows = protocols.expand(FLAGS.rows or ['default'])
+  unknown = [row for row in rows if row not in protocols.ALL_ROWS]
   if unknown:
-    sys.exit(f'error: unknown rows {unknown}; the rows: {list(protocols.ROWS)}.')
+    sys.exit(f'error: unknown rows {unknown}; the rows: {list(protocols.ALL_ROWS)}, or the '
+             f'groups {list(protocols.GROUPS)}.')
   episodes = {m: FLAGS.planner_episodes if m == PLANNER else FLAGS.episodes for m in methods}
   names = {m: _display_name(m, chosen[m], episodes[m]) for m in methods}
   logs = {m: chosen[m].metadata().get('training_log') for m in methods}
@@ -156,6 +158,9 @@ def main(argv):
     extra['1 primitive, torch (load_policy)'] = measure.runtime_cost(reference, domain=FLAGS.domain)
     extra.update(measure.stacking_costs(primitive_paths, domain=FLAGS.domain))
   markdown = measure.table(results, costs, names)
+  terrain = measure.terrain_table(results, names)
+  if terrain:
+    markdown += '\n\n' + terrain
   best = measure.best_goto_controller(results, exclude=(PLANNER,))
   if best is not None:
     markdown += (f'\n\nBest learned goto controller (the fewest falls over the goto rows among '
@@ -201,7 +206,8 @@ if __name__ == '__main__':
   flags.DEFINE_list('methods', None, 'Controllers to compare (default: every registered one whose '
                     'file is in --pretrained).')
   flags.DEFINE_string('pretrained', PRETRAINED, 'Folder of the policy files.')
-  flags.DEFINE_list('rows', None, 'Rows to run (default: every protocol).')
+  flags.DEFINE_list('rows', None, 'Rows to run, or groups of them: default (the flat rows, '
+                    'the default), terrain (rough_gentle, rough_hard, obstacles) or all.')
   flags.DEFINE_string('domain', 'locogen_ant', 'Domain whose goto task the rows run.')
   flags.DEFINE_integer('episodes', 100, 'Episodes per row (at least).', lower_bound=1)
   flags.DEFINE_integer('planner_episodes', 30, 'Episodes per row (at least) for the planner, '

@@ -13,6 +13,7 @@ from lxml import etree
 import mujoco as mj
 import numpy as np
 
+from locogen_suite import terrain as terrain_lib
 from locogen_suite.frames import rollout_orientation, to_yaw_frame
 
 NUM_JOINTS = 8
@@ -41,7 +42,7 @@ def _model_file(*path):
   return importlib.resources.files(_MODELS).joinpath(*path).read_bytes()
 
 
-def get_model_and_assets(goal=True):
+def get_model_and_assets(goal=True, terrain=terrain_lib.FLAT):
   """Returns the model XML string and the dict of assets.
 
   The model is assembled from the robot (xml/ant.xml) and the arena (xml/locogen_arena.xml): the
@@ -53,6 +54,8 @@ def get_model_and_assets(goal=True):
 
   Args:
     goal: Whether to keep the goal marker. Walk tasks drop it, so that it neither shows nor costs.
+    terrain: A `terrain.Terrain`: its heightfield and boxes join the arena (none for the flat
+      default, whose model is the one written out).
   """
   parser = etree.XMLParser(remove_blank_text=True)
   arena = etree.XML(_model_file(_ARENA_FILE), parser)
@@ -84,6 +87,7 @@ def get_model_and_assets(goal=True):
       mount.extend(list(root_body))
     else:
       arena.append(section)
+  terrain_lib.add_to_model(arena, terrain)
   if not goal:
     goal_body = xml_tools.find_element(arena, 'body', 'goal')
     goal_body.getparent().remove(goal_body)

@@ -8,6 +8,7 @@ import numpy as np
 from locogen_suite import ant_model
 from locogen_suite import rewards
 from locogen_suite import task_arguments as arguments
+from locogen_suite import terrain as terrain_lib
 from locogen_suite.frames import rollout_upright, to_yaw_frame
 
 _INIT_HEIGHT = 0.75  # High enough that no leg pose touches the floor.
@@ -39,9 +40,29 @@ class AntTask(base.Task):
   goal_radius = None  # The success radius of a task with a goal, else None.
   changes_command = False  # Whether after_step may change the command mid-episode.
   _fall_cost = 0.0
+  terrain = terrain_lib.FLAT  # What the ground is (set by `set_terrain`); the plane by default.
+  ground = None  # This episode's `terrain.Ground`, where the terrain is not the flat default.
+
+  def set_terrain(self, terrain):
+    """Puts the task on `terrain` (a `terrain.Terrain`); its environment's model must have it."""
+    if not isinstance(terrain, terrain_lib.Terrain):
+      raise ValueError(f'terrain must be a terrain.Terrain, got {terrain!r}.')
+    self.terrain = terrain
+
+  def draw_terrain(self, physics):
+    """Draws this episode's ground, before the start pose (nothing at all on the flat default,
+    so that a seed's episodes there are what they always were)."""
+    if self.terrain == terrain_lib.FLAT:
+      return
+    if self.ground is None or self.ground.model is not physics.model.ptr:
+      self.ground = terrain_lib.Ground(self.terrain, physics)
+    goal = physics.goal_position() if self.COMMAND == 'goal' else None
+    self.ground.draw(physics, self.random, goal, self.goal_radius or 0.0)
 
   def initialize_episode(self, physics):
-    """Starts upright above the origin at a random yaw, with every joint at a random angle."""
+    """Draws the ground, then starts upright above the origin at a random yaw, with every joint
+    at a random angle."""
+    self.draw_terrain(physics)
     yaw = self.random.uniform(-np.pi, np.pi)
     qpos = physics.data.qpos
     qpos[:3] = 0.0, 0.0, _INIT_HEIGHT
@@ -65,6 +86,9 @@ class AntTask(base.Task):
     """Returns the proprioceptive observations shared by all tasks, plus this task's command."""
     obs = physics.proprioception()
     obs['command'] = self.command(physics)
+    if self.terrain.height_scan:
+      obs['height_scan'] = self.ground.scan(physics.torso_position(),
+                                            physics.torso_orientation())
     return obs
 
   def rollout_observation(self, qpos, qvel, goal=None, command=None):
@@ -83,6 +107,8 @@ class AntTask(base.Task):
     """
     obs, orientation = ant_model.rollout_proprioception(qpos, qvel)
     obs['command'] = self.rollout_command(qpos, orientation, goal, command)
+    if self.terrain.height_scan:  # On this episode's ground.
+      obs['height_scan'] = self.ground.scan(qpos[..., :3], orientation)
     return obs
 
   # The task's inputs: the arguments of `reward`, `along_command` and `command_vector` after the

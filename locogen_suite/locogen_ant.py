@@ -26,6 +26,7 @@ from locogen_suite import ant_task
 from locogen_suite import rewards
 from locogen_suite import start_states as start_state_pools
 from locogen_suite import task_arguments as arguments
+from locogen_suite import terrain as terrain_lib
 from locogen_suite.frames import rollout_upright
 
 _CONTROL_TIMESTEP = 0.05  # As in the original study; the model's timestep is 0.01 s.
@@ -53,6 +54,14 @@ _PUSH_INTERVAL = 5.0  # Mean seconds between pushes, where pushes are on.
 # The drift margin of a command slower than _DRIFT_MARGIN is its speed, down to this; a standing
 # command's speed margin is this too (m/s).
 _MIN_MARGIN = 0.3
+
+# The rough tasks' two named levels (m, lowest to highest point), named by a rule, not by choice:
+# 'gentle' is the largest roughness at which walk_takeover, through GoalVelocity, still reaches
+# 90 % of goto's goals zero-shot, and 'hard' the smallest at which it reaches fewer than 50 %
+# (docs/results.md, "Rough ground and obstacles": the sweep that measured them).
+ROUGHNESS = {'gentle': 0.2, 'hard': 0.45}
+_OBSTACLES = 3
+_OBSTACLE_GOAL_DISTANCE = (4.0, 8.0)
 
 _UPRIGHT_DEVIATION = 30  # Degrees of tilt that still earn the full upright reward.
 _UPRIGHT_COS = math.cos(math.radians(_UPRIGHT_DEVIATION))
@@ -84,9 +93,10 @@ _NUM_JOINTS, _FREEJOINT_QPOS, _FREEJOINT_QVEL = (
 _FALLEN_UPRIGHT = ant_model.FALLEN_UPRIGHT
 
 
-def _environment(task, goal, time_limit, environment_kwargs):
+def _environment(task, goal, time_limit, environment_kwargs, terrain=terrain_lib.FLAT):
   arguments.check_time_limit(time_limit)
-  xml, assets = get_model_and_assets(goal=goal)
+  task.set_terrain(terrain)
+  xml, assets = get_model_and_assets(goal=goal, terrain=terrain)
   # Each environment gets its own copy of a model compiled once per process: a batch of 256
   # environments is made in a fraction of a second instead of 40 compilations' worth.
   physics = Physics.from_model(ant_model.compiled(xml, tuple(sorted(assets.items()))).copy())
@@ -98,20 +108,23 @@ def _environment(task, goal, time_limit, environment_kwargs):
 @SUITE.add('benchmarking')
 def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, random=None,
          environment_kwargs=None, start_states=None, start_probability=_START_PROBABILITY,
-         fall_cost=0.0, change_interval=float('inf'), drift_margin=_DRIFT_MARGIN):
+         fall_cost=0.0, change_interval=float('inf'), drift_margin=_DRIFT_MARGIN,
+         roughness=0.0, height_scan=False):
   """Returns the Walk task: walk along `heading` (radians), drawn per episode if None.
 
   With `start_states` (a pool of recorded states: see `Walk`), each episode starts from one of
   them with `start_probability`. `fall_cost` is the reward's penalty for the step that falls.
   With a finite `change_interval` (drawn headings only) the heading turns mid-episode.
-  `drift_margin` is the sideways speed at which the straight term has fallen to 0.1. The four
-  fixed-heading tasks take the same arguments.
+  `drift_margin` is the sideways speed at which the straight term has fallen to 0.1; a
+  smaller one pulls harder towards walking straight. `roughness` (m) and `height_scan` give
+  the ground (see `terrain`). The four fixed-heading tasks take the same arguments.
   """
+  ground = terrain_lib.Terrain(roughness=roughness, height_scan=height_scan)
   task = Walk(heading=heading, target_speed=target_speed, random=random,
               start_states=start_states, start_probability=start_probability,
               fall_cost=fall_cost, change_interval=change_interval,
               drift_margin=drift_margin)
-  return _environment(task, False, time_limit, environment_kwargs)
+  return _environment(task, False, time_limit, environment_kwargs, ground)
 
 
 @SUITE.add('benchmarking')
@@ -143,26 +156,56 @@ def joystick(top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
              stand_probability=_STAND_PROBABILITY, full_speed_probability=_FULL_SPEED_PROBABILITY,
              push_speed=0.0, push_interval=_PUSH_INTERVAL, fall_cost=0.0,
              time_limit=_JOYSTICK_TIME_LIMIT, random=None, environment_kwargs=None,
-             curriculum=None, still_margin=_MIN_MARGIN):
+             curriculum=None, still_margin=_MIN_MARGIN, roughness=0.0, height_scan=False):
   """Returns the Joystick task: track a velocity command that changes at random times.
 
   Pushes (`push_speed` m/s kicks, about 0.5 for a firm shove) are off by default. `curriculum`
   (a name of `CURRICULA`, or its stages) trains on its first stage until a run moves it on.
+  `roughness` (m) and `height_scan` give the ground (see `terrain`).
   """
+  ground = terrain_lib.Terrain(roughness=roughness, height_scan=height_scan)
   task = Joystick(top_speed=top_speed, change_interval=change_interval,
                   stand_probability=stand_probability,
                   full_speed_probability=full_speed_probability, push_speed=push_speed,
                   push_interval=push_interval, fall_cost=fall_cost, random=random,
                   curriculum=curriculum, still_margin=still_margin)
-  return _environment(task, False, time_limit, environment_kwargs)
+  return _environment(task, False, time_limit, environment_kwargs, ground)
 
 
 @SUITE.add('benchmarking')
 def goto(goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=GOAL_RADIUS,
-         time_limit=_GOTO_TIME_LIMIT, random=None, environment_kwargs=None):
-  """Returns the Goto task: reach `goal=(x, y)`, drawn per episode if None, and stop there."""
+         time_limit=_GOTO_TIME_LIMIT, random=None, environment_kwargs=None, roughness=0.0,
+         obstacles=0, height_scan=False):
+  """Returns the Goto task: reach `goal=(x, y)`, drawn per episode if None, and stop there.
+
+  `roughness` (m), `obstacles` (boxes between the start and the goal) and `height_scan` give
+  the ground (see `terrain`).
+  """
+  ground = terrain_lib.Terrain(roughness=roughness, obstacles=obstacles, height_scan=height_scan)
   task = Goto(goal=goal, goal_distance=goal_distance, goal_radius=goal_radius, random=random)
-  return _environment(task, True, time_limit, environment_kwargs)
+  return _environment(task, True, time_limit, environment_kwargs, ground)
+
+
+@SUITE.add('benchmarking', 'hard')
+def walk_rough(roughness=ROUGHNESS['hard'], **kwargs):
+  """Returns the Walk task (a heading drawn per episode) on rough ground, `roughness` metres
+  from its lowest to its highest point."""
+  return walk(roughness=roughness, **kwargs)
+
+
+@SUITE.add('benchmarking', 'hard')
+def goto_rough(roughness=ROUGHNESS['hard'], **kwargs):
+  """Returns the Goto task on rough ground, `roughness` metres from its lowest to its highest
+  point."""
+  return goto(roughness=roughness, **kwargs)
+
+
+@SUITE.add('benchmarking', 'hard')
+def goto_obstacles(obstacles=_OBSTACLES, goal_distance=_OBSTACLE_GOAL_DISTANCE, **kwargs):
+  """Returns the Goto task with `obstacles` boxes drawn between the start and the goal, the
+  first across the straight line to it. Goals are 4-8 m away, so that the first box fits
+  between (see `terrain`)."""
+  return goto(obstacles=obstacles, goal_distance=goal_distance, **kwargs)
 
 
 # 1 while the torso tilts less than _UPRIGHT_DEVIATION, falling linearly to 0 upside down.
@@ -270,6 +313,7 @@ class Walk(ant_task.AntTask):
       self.start_index = int(self.random.randint(len(qpos)))
       physics.data.qpos[:] = qpos[self.start_index]
       physics.data.qvel[:] = qvel[self.start_index]
+      self.draw_terrain(physics)
       base.Task.initialize_episode(self, physics)  # Not AntTask's: that draws the rest pose.
     else:
       super().initialize_episode(physics)

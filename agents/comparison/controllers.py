@@ -44,6 +44,33 @@ class FileController:
 
 
 @dataclasses.dataclass(frozen=True)
+class GoalVelocityController(FileController):
+  """A walker's policy file on goto through `policies.GoalVelocity`: commanded towards the goal
+  at full speed, slowing in proportion within `slow_distance` metres, with a zero command
+  within `stop_radius` (distill_seeded's start, 1 m and 0 m, which the rule that names the rough
+  ground's levels runs)."""
+  slow_distance: float = 1.0
+  stop_radius: float = 0.0
+
+  @property
+  def source(self):
+    return (f'{self.path} through GoalVelocity (slow within {self.slow_distance:g} m, stop '
+            f'within {self.stop_radius:g} m)')
+
+  @property
+  def digest(self):
+    return hashlib.sha256(f'{policies.sha256(self.path)} {self.slow_distance!r} '
+                          f'{self.stop_radius!r}'.encode()).hexdigest()
+
+  def load(self):
+    policy = super().load()
+    # The walker's own file may run it on goto through another wrapper (StopAtGoal): peeled.
+    while isinstance(policy, (policies.StopAtGoal, policies.GoalVelocity)):
+      policy = policy.policy
+    return policies.GoalVelocity(policy, self.stop_radius, self.slow_distance)
+
+
+@dataclasses.dataclass(frozen=True)
 class PlannerController:
   """The sampling planner (agents/planning/planner.py), built afresh for each episode.
 

@@ -30,17 +30,17 @@ def as_controller(source):
   return controllers.FileController(source) if isinstance(source, str) else source
 
 
-def _goto(domain, kwargs):
-  return locogen_suite.load(domain, 'goto', task_kwargs=kwargs)
+def _goto(domain, kwargs, task='goto'):
+  return locogen_suite.load(domain, task, task_kwargs=kwargs)
 
 
 def run_row(controller, row, episodes, seed, domain='locogen_ant'):
-  """Runs one controller (a policy path or a `controllers` object) on one protocol; returns
-  (summary metrics, per-episode records)."""
+  """Runs one controller (a policy path or a `controllers` object) on one protocol (a row's
+  name, or a `protocols.Protocol`); returns (summary metrics, per-episode records)."""
   controller = as_controller(controller)
   loaded = controller.load()
   protocol = protocols.get(row)
-  probe = _goto(domain, {})
+  probe = _goto(domain, {}, protocol.task)
   radius, timestep = probe.task.goal_radius, probe.control_timestep()
   probe.close()
   records, envs = [], {}
@@ -49,7 +49,7 @@ def run_row(controller, row, episodes, seed, domain='locogen_ant'):
     # (starts and goals) are the same for every method, and the model is compiled once.
     key = repr(sorted(kwargs.items()))
     if key not in envs:
-      envs[key] = _goto(domain, dict(kwargs, random=seed + len(envs)))
+      envs[key] = _goto(domain, dict(kwargs, random=seed + len(envs)), protocol.task)
     policy = controller.policy_for(envs[key], loaded)
     try:
       result = episode.run_episode(policy, envs[key], episode.evaluation_observers(envs[key]),
@@ -246,6 +246,25 @@ def table(results, costs, names=None):
         fmt(get('turn', 'fall_rate'), '.1%'), fmt(get('turn', 'mean_recovery_time')),
         fmt(get('stand', 'stand_rate'), '.0%'), fmt(get('push', 'success_rate'), '.0%'),
         fmt(get('push', 'fall_rate'), '.1%'), fmt(costs.get(method), '.0f')]) + ' |')
+  return '\n'.join(lines)
+
+
+def terrain_table(results, names=None):
+  """The markdown table of the terrain rows (success and falls on each), or '' if none ran."""
+  names = names or {}
+  ran = [row for row in protocols.TERRAIN_ROWS
+         if any(row in rows for rows in results.values())]
+  if not ran:
+    return ''
+  lines = ['| method (terrain rows) | ' + ' | '.join(f'{row} success | {row} falls'
+                                                    for row in ran) + ' |',
+           '|' + '---|' * (1 + 2 * len(ran))]
+  for method, rows in results.items():
+    cells = []
+    for row in ran:
+      cells += [fmt(rows.get(row, {}).get('success_rate'), '.0%'),
+                fmt(rows.get(row, {}).get('fall_rate'), '.1%')]
+    lines.append('| ' + ' | '.join([names.get(method, method)] + cells) + ' |')
   return '\n'.join(lines)
 
 

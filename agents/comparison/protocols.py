@@ -8,7 +8,9 @@ ant along its direction, so that the controller walks a heading. `turns` turn th
 `change_at` seconds by each of those angles; `stop` instead puts the goal where the ant is then,
 and leaves it there, so that the controller must stop from full speed and stand. `push_speed`
 kicks the torso every `push_every` seconds by a horizontal velocity of that size, in a direction
-drawn from the episode's own seed.
+drawn from the episode's own seed. `task` is the goto task the episodes run: the terrain rows
+(`TERRAIN_ROWS`, run on request: `compare.py --rows=terrain`) put goto on ground that no
+controller was trained on.
 """
 
 import dataclasses
@@ -37,12 +39,14 @@ class Protocol:
   stop: bool = False  # At `change_at`, the goal moves to the ant and stays.
   push_speed: float = 0.0  # m/s: the size of each kick (0: none).
   push_every: float = 2.0  # Seconds between kicks.
+  task: str = 'goto'  # The goto task of the episodes: goto, or one on other ground.
 
   @property
   def goto_rows(self):
     """Whether the row counts in the goto rows' fall rate: goals to reach, on the plain task.
-    A carrot is never reached, so success does not apply; kicks are a row of their own."""
-    return not self.carrot and not self.push_speed
+    A carrot is never reached, so success does not apply; kicks and terrain are rows of their
+    own."""
+    return not self.carrot and not self.push_speed and self.task == 'goto'
 
 
 PROTOCOLS = (
@@ -68,14 +72,51 @@ PROTOCOLS = (
     Protocol('push', 'goto as trained (goals 1-8 m away, 15 s), with a kick of 1 m/s in a '
              'random horizontal direction every 2 s.', push_speed=1.0, push_every=2.0),
 )
-BY_NAME = {protocol.name: protocol for protocol in PROTOCOLS}
-ROWS = tuple(BY_NAME)
+# Ground the controllers never saw (locogen_suite/terrain.py), at the two named roughness levels
+# (locogen_ant.ROUGHNESS) and with boxes across the way.
+TERRAIN_PROTOCOLS = (
+    Protocol('rough_gentle', 'goto as trained, on rough ground at the gentle level '
+             '(locogen_ant.ROUGHNESS).', task='goto_rough',
+             task_kwargs=(('roughness', 'gentle'),)),
+    Protocol('rough_hard', 'goto as trained, on rough ground at the hard level.',
+             task='goto_rough', task_kwargs=(('roughness', 'hard'),)),
+    Protocol('obstacles', 'goals 4-8 m away, 15 s, with three boxes 0.8 m tall drawn around the '
+             'way, the first across the straight line (goto_obstacles).', task='goto_obstacles'),
+)
+BY_NAME = {protocol.name: protocol for protocol in PROTOCOLS + TERRAIN_PROTOCOLS}
+ROWS = tuple(protocol.name for protocol in PROTOCOLS)  # compare.py's default rows.
+TERRAIN_ROWS = tuple(protocol.name for protocol in TERRAIN_PROTOCOLS)
+ALL_ROWS = ROWS + TERRAIN_ROWS
+# Names that --rows expands to a group of rows.
+GROUPS = {'default': ROWS, 'terrain': TERRAIN_ROWS, 'all': ALL_ROWS}
 
 
 def get(name):
+  """The protocol of row `name`; a `Protocol` passes through."""
+  if isinstance(name, Protocol):
+    return name
   if name not in BY_NAME:
-    raise ValueError(f'Unknown row {name!r}; rows: {list(ROWS)}.')
+    raise ValueError(f'Unknown row {name!r}; rows: {list(ALL_ROWS)}.')
   return BY_NAME[name]
+
+
+def expand(names):
+  """Row names, with each of GROUPS' names replaced by its rows (in order, each row once)."""
+  rows = []
+  for name in names:
+    for row in GROUPS.get(name, (name,)):
+      if row not in rows:
+        rows.append(row)
+  return tuple(rows)
+
+
+def task_kwargs(protocol):
+  """The protocol's task arguments, a named roughness level ('gentle', 'hard') resolved."""
+  from locogen_suite import locogen_ant  # pylint: disable=g-import-not-at-top
+  kwargs = dict(protocol.task_kwargs)
+  if isinstance(kwargs.get('roughness'), str):
+    kwargs['roughness'] = locogen_ant.ROUGHNESS[kwargs['roughness']]
+  return kwargs
 
 
 def _unit(angle):
@@ -139,7 +180,7 @@ def episodes_of(name, episodes, seed, control_timestep):
   label.
   """
   protocol = get(name)
-  kwargs = dict(protocol.task_kwargs)
+  kwargs = task_kwargs(protocol)
   if protocol.change_at is not None:
     change_step = int(round(protocol.change_at / control_timestep))
     turns = protocol.turns or (0.0,)

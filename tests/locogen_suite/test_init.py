@@ -15,7 +15,7 @@ from locogen_suite import locogen_ant
 
 _DOMAIN = 'locogen_ant'
 _TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto')
-_ALL_TASKS = _TASKS + ('joystick',)
+_ALL_TASKS = _TASKS + ('joystick', 'walk_rough', 'goto_rough', 'goto_obstacles')
 _NUM_ACTIONS = 8
 
 
@@ -35,7 +35,7 @@ def test_unknown_task_lists_the_valid_tasks():
 # Registration with dm_control.suite.
 
 def test_dm_control_suite_loads_every_task():
-  for task_name in _TASKS:
+  for task_name in _ALL_TASKS:
     env = suite.load(_DOMAIN, task_name, task_kwargs={'random': 0})
     assert isinstance(env.physics, locogen_ant.Physics)
     env.reset()

@@ -26,7 +26,9 @@ from tests.helpers import egl  # pylint: disable=unused-import
 
 _DOMAIN = 'locogen_ant'
 _TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto')
-_ALL_TASKS = _TASKS + ('joystick',)  # test_locogen_ant_joystick.py has the joystick's own tests.
+# test_locogen_ant_joystick.py has the joystick's own tests, test_terrain.py the terrain tasks'.
+_TERRAIN_TASKS = ('walk_rough', 'goto_rough', 'goto_obstacles')
+_ALL_TASKS = _TASKS + ('joystick',) + _TERRAIN_TASKS
 _WALK_HEADINGS = {'walk_pos_x': 0.0, 'walk_neg_x': math.pi, 'walk_pos_y': math.pi / 2,
                   'walk_neg_y': -math.pi / 2}
 _GOAL_GEOMS = ('goal', 'goal_pole')
@@ -113,7 +115,7 @@ def _warning_counts(physics):
           for name in ('mjWARN_BADQPOS', 'mjWARN_BADQVEL', 'mjWARN_BADQACC')}
 
 
-def test_the_domain_has_the_seven_documented_tasks():
+def test_the_domain_has_the_ten_documented_tasks():
   assert set(locogen_suite.TASKS_BY_DOMAIN[_DOMAIN]) == set(_ALL_TASKS)
 
 

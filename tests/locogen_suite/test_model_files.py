@@ -14,6 +14,11 @@ from ant.xml and locogen_arena.xml with:
 After an intended change of an observation, record them again (and say why in the commit) with:
 
   python -c "from tests.locogen_suite import test_model_files as t; t.record_observations()"
+
+A task added since gets its rollout and observations recorded once, beside the others (the terrain
+tasks' were recorded at issue 34 with MuJoCo 4.2.0, dm_control 1.0.53 and numpy 2.4.6):
+
+  python -c "from tests.locogen_suite import test_model_files as t; t.record_rollouts(['goto_rough'])"
 """
 
 import collections
@@ -185,7 +190,9 @@ def test_assembled_model_steps_as_the_model_from_before(goal):
 # exceeds it 98-fold or more (test_the_replay_fails_on_a_change_of_model_reward_or_observation).
 _RTOL, _ATOL = 1e-6, 1e-8
 _RESYNC = 10  # Steps between the recorded states, each the start of the next segment.
-_RECORDED_TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto')
+_RECORDED_TASKS = ('walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto',
+                   'walk_rough', 'goto_rough', 'goto_obstacles')
+_RECORDED_STEPS = 150
 
 
 def _recorded_tasks(reference):
@@ -269,6 +276,37 @@ def record_observations(path=_OBSERVATIONS):
     arrays.update({f'{task_name}/{key}': value for key, value in observations.items()})
   with files.atomic_path(str(path)) as temporary:
     np.savez(temporary, **arrays)
+
+
+def record_rollouts(task_names, rollouts=_DATA / 'reference_rollouts.npz',
+                    observations=_OBSERVATIONS):
+  """Records the rollouts and observations of tasks that have none yet (see the module
+  docstring), beside the recorded ones, which are kept as they are."""
+  from agents.utils import files  # pylint: disable=g-import-not-at-top
+  reference, recorded = dict(np.load(rollouts)), dict(np.load(observations))
+  for task_name in task_names:
+    if f'{task_name}_rewards' in reference:
+      raise ValueError(f'{task_name} is recorded already; its recording stays as it is.')
+    env = locogen_suite.load('locogen_ant', task_name, task_kwargs={'random': 3})
+    physics, rng = env.physics, np.random.RandomState(5)
+    env.reset()
+    rewards, states, seen = [], [], collections.defaultdict(list)
+    for step in range(_RECORDED_STEPS):  # A free run, as _replay steps it.
+      time_step = env.step(rng.uniform(-1, 1, 8))
+      rewards.append(np.nan if time_step.reward is None else time_step.reward)
+      if step % _RESYNC == _RESYNC - 1:
+        data = physics.data
+        states.append(np.concatenate([data.qpos, data.qvel, data.sensordata]))
+        for key, value in time_step.observation.items():
+          seen[key].append(np.array(value, np.float64).ravel())
+      if time_step.last():
+        env.reset()
+    reference[f'{task_name}_rewards'] = np.array(rewards)
+    reference[f'{task_name}_states'] = np.array(states)
+    recorded.update({f'{task_name}/{key}': np.array(value) for key, value in seen.items()})
+  for path, arrays in ((rollouts, reference), (observations, recorded)):
+    with files.atomic_path(str(path)) as temporary:
+      np.savez(temporary, **arrays)
 
 
 def test_every_task_replays_the_rollouts_recorded_before():
