@@ -108,6 +108,11 @@ flags.DEFINE_float('push_speed', None, 'Joystick: the size (m/s) of random horiz
 flags.DEFINE_float('push_interval', None, 'Joystick: mean seconds between kicks.')
 flags.DEFINE_float('still_margin', None, 'Joystick: the horizontal speed (m/s) at which a stand '
                    'command\'s track term has fallen to 0.1 (default 0.3).')
+flags.DEFINE_float('roughness', None, 'Walk, joystick and goto tasks: rough ground, this many '
+                   'metres from its lowest to its highest point (locogen_suite/terrain.py; the '
+                   'rough tasks default to locogen_ant.ROUGHNESS["hard"]).', lower_bound=0)
+flags.DEFINE_float('min_roughness', None, 'With --roughness: each episode\'s roughness is drawn '
+                   'uniformly from this to --roughness (m).', lower_bound=0)
 flags.DEFINE_float('drift_margin', None, 'Walk tasks: the sideways speed (m/s) at which the '
                    'reward\'s straight term has fallen to 0.1; default the task\'s 1 (training '
                    'only; evaluation uses the plain task).')
@@ -152,13 +157,15 @@ def _stop(signum, unused_frame):
 
 # The task arguments run.py passes, and the tasks that take each.
 _TASK_FLAGS = {'fall_cost': ('walk', 'joystick'), 'drift_margin': ('walk',),
+               'roughness': ('walk', 'joystick', 'goto'),
+               'min_roughness': ('walk', 'joystick', 'goto'),
                'curriculum': ('joystick',), 'push_speed': ('joystick',),
                'push_interval': ('joystick',), 'still_margin': ('joystick',)}
 
 
 def _task_kwargs():
   """The task arguments the flags ask for: on the walk tasks a start-state pool, a fall cost,
-  a drift margin; on the joystick a fall cost, a curriculum and pushes."""
+  a drift margin; on the joystick a fall cost, a curriculum and pushes; rough ground on all."""
   kwargs = {}
   for name, tasks in _TASK_FLAGS.items():
     if FLAGS[name].present:

@@ -109,7 +109,7 @@ def _environment(task, goal, time_limit, environment_kwargs, terrain=terrain_lib
 def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, random=None,
          environment_kwargs=None, start_states=None, start_probability=_START_PROBABILITY,
          fall_cost=0.0, change_interval=float('inf'), drift_margin=_DRIFT_MARGIN,
-         roughness=0.0, height_scan=False):
+         roughness=0.0, height_scan=False, min_roughness=None):
   """Returns the Walk task: walk along `heading` (radians), drawn per episode if None.
 
   With `start_states` (a pool of recorded states: see `Walk`), each episode starts from one of
@@ -119,7 +119,8 @@ def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, ra
   smaller one pulls harder towards walking straight. `roughness` (m) and `height_scan` give
   the ground (see `terrain`). The four fixed-heading tasks take the same arguments.
   """
-  ground = terrain_lib.Terrain(roughness=roughness, height_scan=height_scan)
+  ground = terrain_lib.Terrain(roughness=roughness, height_scan=height_scan,
+                               min_roughness=min_roughness)
   task = Walk(heading=heading, target_speed=target_speed, random=random,
               start_states=start_states, start_probability=start_probability,
               fall_cost=fall_cost, change_interval=change_interval,
@@ -156,14 +157,16 @@ def joystick(top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
              stand_probability=_STAND_PROBABILITY, full_speed_probability=_FULL_SPEED_PROBABILITY,
              push_speed=0.0, push_interval=_PUSH_INTERVAL, fall_cost=0.0,
              time_limit=_JOYSTICK_TIME_LIMIT, random=None, environment_kwargs=None,
-             curriculum=None, still_margin=_MIN_MARGIN, roughness=0.0, height_scan=False):
+             curriculum=None, still_margin=_MIN_MARGIN, roughness=0.0, height_scan=False,
+             min_roughness=None):
   """Returns the Joystick task: track a velocity command that changes at random times.
 
   Pushes (`push_speed` m/s kicks, about 0.5 for a firm shove) are off by default. `curriculum`
   (a name of `CURRICULA`, or its stages) trains on its first stage until a run moves it on.
-  `roughness` (m) and `height_scan` give the ground (see `terrain`).
+  `roughness` (m), `height_scan` and `min_roughness` give the ground (see `terrain`).
   """
-  ground = terrain_lib.Terrain(roughness=roughness, height_scan=height_scan)
+  ground = terrain_lib.Terrain(roughness=roughness, height_scan=height_scan,
+                               min_roughness=min_roughness)
   task = Joystick(top_speed=top_speed, change_interval=change_interval,
                   stand_probability=stand_probability,
                   full_speed_probability=full_speed_probability, push_speed=push_speed,
@@ -175,13 +178,15 @@ def joystick(top_speed=_WALK_SPEED, change_interval=_CHANGE_INTERVAL,
 @SUITE.add('benchmarking')
 def goto(goal=None, goal_distance=_GOAL_DISTANCE, goal_radius=GOAL_RADIUS,
          time_limit=_GOTO_TIME_LIMIT, random=None, environment_kwargs=None, roughness=0.0,
-         obstacles=0, height_scan=False):
+         obstacles=0, height_scan=False, min_roughness=None):
   """Returns the Goto task: reach `goal=(x, y)`, drawn per episode if None, and stop there.
 
-  `roughness` (m), `obstacles` (boxes between the start and the goal) and `height_scan` give
-  the ground (see `terrain`).
+  `roughness` (m), `obstacles` (boxes between the start and the goal), `height_scan` and
+  `min_roughness` (each episode's roughness uniform from it to `roughness`) give the ground (see
+  `terrain`).
   """
-  ground = terrain_lib.Terrain(roughness=roughness, obstacles=obstacles, height_scan=height_scan)
+  ground = terrain_lib.Terrain(roughness=roughness, obstacles=obstacles, height_scan=height_scan,
+                               min_roughness=min_roughness)
   task = Goto(goal=goal, goal_distance=goal_distance, goal_radius=goal_radius, random=random)
   return _environment(task, True, time_limit, environment_kwargs, ground)
 

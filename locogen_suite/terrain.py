@@ -8,7 +8,9 @@ Rough ground is a heightfield over a 32 m x 32 m square around the origin. Its h
 at points 0.5 m apart, uniform within +-roughness/2 of the plane, and joined smoothly
 (smoothstep between neighbours); within 1 m of the origin, where every episode starts, the ground
 is flat at z = 0, and it blends into the drawn heights by 2 m. Beyond the square the plane lies at
-the heightfield's lowest level (-roughness/2).
+the heightfield's lowest level (-roughness/2). With a `min_roughness` below `roughness`, each
+episode's ground is drawn at a roughness uniform between the two (the same heights, scaled about
+z = 0): rough ground of every level, in one model, for training.
 
 Obstacles are boxes 1 m x 1 m, 0.8 m tall, each at its own drawn yaw, that the Ant cannot step
 over. The first stands across the straight line from the start to the goal; the rest are drawn
@@ -53,14 +55,21 @@ class Terrain:
   roughness: float = 0.0  # Metres from the lowest to the highest drawn height; 0: flat.
   obstacles: int = 0  # Boxes between the start and the goal (goto tasks).
   height_scan: bool = False  # Whether the task observes `height_scan`.
+  min_roughness: float = None  # Each episode's roughness is uniform in [this, roughness].
 
   def __post_init__(self):
     roughness, obstacles = self.roughness, self.obstacles
-    if (isinstance(roughness, bool) or not isinstance(roughness, (int, float, np.floating,
-                                                                   np.integer))
-        or not 0 <= roughness <= MAX_ROUGHNESS):
-      raise ValueError(f'roughness must be a number of metres in [0, {MAX_ROUGHNESS:g}], got '
-                       f'{roughness!r}.')
+    if self.min_roughness is None:
+      object.__setattr__(self, 'min_roughness', roughness)
+    for name in ('roughness', 'min_roughness'):
+      value = getattr(self, name)
+      if (isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer))
+          or not 0 <= value <= MAX_ROUGHNESS):
+        raise ValueError(f'{name} must be a number of metres in [0, {MAX_ROUGHNESS:g}], got '
+                         f'{value!r}.')
+    if self.min_roughness > roughness:
+      raise ValueError(f'min_roughness must be at most roughness ({roughness!r}), got '
+                       f'{self.min_roughness!r}.')
     if (isinstance(obstacles, bool) or not isinstance(obstacles, (int, np.integer))
         or not 0 <= obstacles <= MAX_OBSTACLES):
       raise ValueError(f'obstacles must be a whole number in [0, {MAX_OBSTACLES}], got '
@@ -68,6 +77,7 @@ class Terrain:
     if not isinstance(self.height_scan, (bool, np.bool_)):
       raise ValueError(f'height_scan must be True or False, got {self.height_scan!r}.')
     object.__setattr__(self, 'roughness', float(roughness))
+    object.__setattr__(self, 'min_roughness', float(self.min_roughness))
     object.__setattr__(self, 'obstacles', int(obstacles))
     object.__setattr__(self, 'height_scan', bool(self.height_scan))
 
@@ -130,13 +140,14 @@ def _flat_start_mask(points):
   return t * t * (3 - 2 * t)
 
 
-def draw_heights(random, points=_POINTS):
-  """A heightfield's data [points, points] in [0, 1] (row: y, column: x), 0.5 at the start."""
+def draw_heights(random, points=_POINTS, scale=1.0):
+  """A heightfield's data [points, points] in [0, 1] (row: y, column: x), 0.5 at the start;
+  `scale` (in [0, 1]) shrinks it about 0.5."""
   coarse = int(round(2 * HALF_WIDTH / _BUMP_SPACING)) + 1
   bumps = random.uniform(0.0, 1.0, (coarse, coarse))
   weights = _smoothstep_weights(points, coarse)
   smooth = weights @ bumps @ weights.T
-  return 0.5 + _flat_start_mask(points) * (smooth - 0.5)
+  return 0.5 + (scale * _flat_start_mask(points)) * (smooth - 0.5)
 
 
 def _clear_of(centre, start, goal, goal_radius, boxes):
@@ -214,7 +225,11 @@ class Ground:
   def draw(self, physics, random, goal=None, goal_radius=0.0):
     """Draws this episode's heights, then its boxes (around the line to `goal`, if any)."""
     if self._heights is not None:
-      self._heights[:] = draw_heights(random, self._points)
+      terrain = self.terrain
+      scale = 1.0
+      if terrain.min_roughness < terrain.roughness:  # Else nothing more is drawn.
+        scale = random.uniform(terrain.min_roughness, terrain.roughness) / terrain.roughness
+      self._heights[:] = draw_heights(random, self._points, scale)
       _upload_heightfield(physics, self._field)
     if self._box_ids:
       if goal is None:

@@ -22,7 +22,8 @@ simulation's state row, and its steps are bit-identical to `mj_step` on one MjDa
 
 `unsupported(environment, info)` says why a batch cannot be stepped so (None when it can):
 MuJoCo before 3.17 has no `mujoco.batch`; only the locogen_ant Walk, Goto and Joystick tasks
-have the batched methods; and the info must be None or `environments.command_velocity`. Everything
+have the batched methods, and only on the flat plane (a terrain is drawn into each
+environment's own model, and a batch steps one); and the info must be None or `environments.command_velocity`. Everything
 else keeps `BatchedEnvironment`. Joystick pushes are drawn by each environment's task
 (`draw_push`) before the batch steps, and added to its velocity row: the suite redoes the
 velocity stage after a kick, so both step the kicked state as mj_step does.
@@ -39,6 +40,7 @@ from dm_control.rl import control
 from agents.envs import environments
 from agents.envs import vector_env
 from locogen_suite import locogen_ant
+from locogen_suite import terrain
 
 try:  # MuJoCo 3.17 and later.
   from mujoco import batch as mujoco_batch  # pylint: disable=g-import-not-at-top
@@ -73,6 +75,9 @@ def unsupported(environment, info=None):
   task, physics = environment.task, environment.physics
   if type(task) not in _TASKS or type(physics) is not locogen_ant.Physics:  # pylint: disable=unidiomatic-typecheck
     return f'{type(task).__name__} is not a locogen_ant task with batched rollout_* methods'
+  if task.terrain != terrain.FLAT:
+    return ('its ground (locogen_suite.terrain) is drawn into each environment\'s own model, '
+            'and a batch steps one model')
   if task.visualize_reward:
     return 'visualize_reward colours the physics at every step'
   spec = environment.observation_spec()

@@ -29,7 +29,7 @@ import locogen_suite
 
 NAME = 'takeover'
 HELP = 'the four primitives as one network, trained on walk with heading turns (takeovers)'
-TASKS = ('walk',)
+TASKS = ('walk', 'walk_rough')  # walk_rough: fine-tuning on rough ground (--init_policy).
 # The ten-minute recipe's shape (benchmarks/time_to_walk.py), run for about 50 minutes.
 PRESET = dict(hidden=(64, 64), activation='tanh', num_envs=256, num_steps=16_000_000,
               learner=dict(rollout_length=16, min_action_std=0.2))

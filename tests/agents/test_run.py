@@ -529,6 +529,25 @@ def test_run_trains_with_a_drift_margin_and_refuses_one_off_the_walk_tasks(tmp_p
     assert refused.returncode != 0 and message in refused.stderr, refused.stderr
     assert 'Traceback' not in refused.stderr
 
+def test_run_trains_on_rough_ground_and_refuses_it_off_the_locogen_tasks(tmp_path):
+  workdir = tmp_path / 'run'
+  result = subprocess.run(
+      [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_rough',
+       '--roughness=0.3', '--min_roughness=0.1', '--num_steps=256', '--num_envs=4',
+       '--num_workers=0', '--network=16,16', f'--workdir={workdir}', '--eval_episodes=0'],
+      capture_output=True, text=True, cwd=ROOT, timeout=300)
+  assert result.returncode == 0, result.stderr
+  kwargs = json.loads(torch_load(workdir / 'checkpoint.pt')['run']['task_kwargs'])
+  assert (kwargs['roughness'], kwargs['min_roughness']) == (0.3, 0.1)
+  for args, message in ((['--roughness=-1'], 'roughness'),
+                        (['--roughness=0.2', '--min_roughness=0.3'], 'min_roughness must be at most')):
+    refused = subprocess.run([sys.executable, os.path.join(ROOT, 'agents', 'run.py'), *args,
+                              f'--workdir={tmp_path / "refused"}'], capture_output=True,
+                             text=True, cwd=ROOT, timeout=120)
+    assert refused.returncode != 0 and message in refused.stderr, refused.stderr
+    assert 'Traceback' not in refused.stderr
+
+
 def torch_load(path):
   from agents.utils import checkpointing  # pylint: disable=g-import-not-at-top
   return checkpointing.load(str(path))

@@ -233,3 +233,23 @@ def test_start_states_on_rough_ground_draw_the_ground_too():
   env.reset()
   assert env.task.start_index is not None
   assert np.ptp(env.physics.model.hfield_data) > 0.5
+
+
+def test_a_roughness_range_draws_each_episode_at_its_own_level():
+  env = _load('goto_rough', roughness=0.5, min_roughness=0.1, random=2)
+  spans = []
+  for _ in range(12):
+    env.reset()
+    data = env.physics.model.hfield_data
+    spans.append(0.5 * np.ptp(data))  # Metres: the model is built for 0.5 m.
+  assert 0.1 * 0.8 <= min(spans) and max(spans) <= 0.5
+  assert np.ptp(spans) > 0.1  # The levels differ from episode to episode.
+  with pytest.raises(ValueError, match='min_roughness must be at most'):
+    terrain.Terrain(roughness=0.2, min_roughness=0.3)
+  # A fixed roughness draws nothing more: its episodes are those of the task without a range.
+  fixed = [_load('goto_rough', roughness=0.3, random=1, **extra) for extra in ({},
+                                                                             {'min_roughness': 0.3})]
+  for env in fixed:
+    env.reset()
+  np.testing.assert_array_equal(fixed[0].physics.model.hfield_data,
+                                fixed[1].physics.model.hfield_data)

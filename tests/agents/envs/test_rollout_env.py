@@ -164,7 +164,9 @@ def _other_info(env):
 @pytest.mark.parametrize('make,info,reason', [
     (_flat, None, 'observations'),
     (lambda index: dm_suite.load('cartpole', 'balance'), None, 'batched rollout_'),
-    (_factory('walk'), _other_info, "'_other_info' has no batched version")])
+    (_factory('walk'), _other_info, "'_other_info' has no batched version"),
+    (_factory('walk_rough'), None, 'each environment\'s own model'),
+    (_factory('goto_obstacles'), None, 'each environment\'s own model')])
 def test_what_it_cannot_step_is_said(make, info, reason):
   assert reason in rollout_env.unsupported(make(0), info)
   with pytest.raises(ValueError, match=reason):
