@@ -195,57 +195,58 @@ def draw_boxes(random, count, start, goal, goal_radius):
 class Ground:
   """One environment's terrain: drawn into its model every episode, and looked up.
 
-  It keeps views into the model's heightfield and box poses, so the physics (and a planner's
-  rollouts, which share the model) step on what was drawn.
+  It writes each draw into the model's heightfield and box poses, so the physics (and a
+  planner's rollouts, which share the model) step on what was drawn, and keeps its own copy of
+  what it drew (a pickled task and its pickled model then still agree).
   """
 
   def __init__(self, terrain, physics):
     self.terrain = terrain
     model = physics.model
-    self.model = model.ptr  # Which model it drew into.
-    self._heights = None
+    self.model = model.ptr  # Which model it draws into.
     if terrain.roughness:
-      field = model.name2id('terrain', 'hfield')
-      address = model.hfield_adr[field]
-      self._points = int(model.hfield_nrow[field])
-      self._field = field
-      self._heights = model.hfield_data[address:address + self._points ** 2].reshape(
-          self._points, self._points)
+      self._field = model.name2id('terrain', 'hfield')
+      self._points = int(model.hfield_nrow[self._field])
       self._low = float(model.geom_pos[model.name2id('terrain', 'geom'), 2])
-      self._heights[:] = 0.5
+      self._write_heights(physics, np.full((self._points, self._points), 0.5, np.float32))
     self._box_ids = [model.name2id(f'obstacle_{i}', 'geom') for i in range(terrain.obstacles)]
     # The compiler marks a box built at the world's orientation as sharing it, and MuJoCo then
     # never reads its geom_quat: every box gets a frame of its own.
     model.geom_sameframe[self._box_ids] = 0  # mjSAMEFRAME_NONE
-    self._box_pos = model.geom_pos
-    self._box_quat = model.geom_quat
     self.box_centres = np.zeros((terrain.obstacles, 2))
     self.box_yaws = np.zeros(terrain.obstacles)
 
+  def _write_heights(self, physics, heights):
+    # MuJoCo keeps heights in float32: the copy holds what the model holds.
+    self._heights = heights.astype(np.float32)
+    address = physics.model.hfield_adr[self._field]
+    physics.model.hfield_data[address:address + self._points ** 2] = self._heights.ravel()
+    _upload_heightfield(physics, self._field)
+
   def draw(self, physics, random, goal=None, goal_radius=0.0):
     """Draws this episode's heights, then its boxes (around the line to `goal`, if any)."""
-    if self._heights is not None:
+    model = physics.model
+    if self.terrain.roughness:
       terrain = self.terrain
       scale = 1.0
       if terrain.min_roughness < terrain.roughness:  # Else nothing more is drawn.
         scale = random.uniform(terrain.min_roughness, terrain.roughness) / terrain.roughness
-      self._heights[:] = draw_heights(random, self._points, scale)
-      _upload_heightfield(physics, self._field)
+      self._write_heights(physics, draw_heights(random, self._points, scale))
     if self._box_ids:
       if goal is None:
         raise ValueError('Obstacles are drawn between the start and a goal; use a goto task.')
       self.box_centres, self.box_yaws = draw_boxes(random, len(self._box_ids), (0.0, 0.0), goal,
                                                    goal_radius)
       for index, (centre, yaw) in zip(self._box_ids, zip(self.box_centres, self.box_yaws)):
-        self._box_pos[index] = centre[0], centre[1], BOX_HALF_SIZE[2]
-        self._box_quat[index] = math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)
+        model.geom_pos[index] = centre[0], centre[1], BOX_HALF_SIZE[2]
+        model.geom_quat[index] = math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)
 
   def height(self, xy):
     """The ground's height (world z, m) under the points `xy` [..., 2]: the heightfield's
     surface (MuJoCo's two triangles per cell), or a box's top where one stands."""
     xy = np.asarray(xy, np.float64)
     x, y = xy[..., 0], xy[..., 1]
-    if self._heights is not None:
+    if self.terrain.roughness:
       last = self._points - 1
       scale = last / (2 * HALF_WIDTH)
       column = np.clip((x + HALF_WIDTH) * scale, 0, last)

@@ -253,3 +253,19 @@ def test_a_roughness_range_draws_each_episode_at_its_own_level():
     env.reset()
   np.testing.assert_array_equal(fixed[0].physics.model.hfield_data,
                                 fixed[1].physics.model.hfield_data)
+
+
+@pytest.mark.parametrize('task', ['goto_rough', 'goto_obstacles'])
+def test_a_pickled_task_draws_into_its_own_model(task):
+  import pickle  # pylint: disable=g-import-not-at-top
+  env = _load(task, random=5)
+  env.reset()
+  copy = pickle.loads(pickle.dumps(env))
+  for environment in (env, copy):
+    environment.reset()
+  np.testing.assert_array_equal(copy.physics.model.hfield_data, env.physics.model.hfield_data)
+  np.testing.assert_array_equal(copy.physics.model.geom_pos, env.physics.model.geom_pos)
+  points = np.random.default_rng(0).uniform(-8, 8, (50, 2))
+  np.testing.assert_array_equal(copy.task.ground.height(points), env.task.ground.height(points))
+  assert [_ray_height(copy.physics, xy) for xy in points[:10]] == pytest.approx(
+      list(copy.task.ground.height(points[:10])), abs=1e-7)
