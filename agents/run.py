@@ -113,6 +113,9 @@ flags.DEFINE_float('roughness', None, 'Walk, joystick and goto tasks: rough grou
                    'rough tasks default to locogen_ant.ROUGHNESS["hard"]).', lower_bound=0)
 flags.DEFINE_float('min_roughness', None, 'With --roughness: each episode\'s roughness is drawn '
                    'uniformly from this to --roughness (m).', lower_bound=0)
+flags.DEFINE_bool('height_scan', None, 'Walk, joystick and goto tasks: observe the ground\'s '
+                  'height around the torso (locogen_suite/terrain.py); a network warm-started '
+                  'from a file without it is widened, with zero weights on the scan.')
 flags.DEFINE_float('drift_margin', None, 'Walk tasks: the sideways speed (m/s) at which the '
                    'reward\'s straight term has fallen to 0.1; default the task\'s 1 (training '
                    'only; evaluation uses the plain task).')
@@ -159,6 +162,7 @@ def _stop(signum, unused_frame):
 _TASK_FLAGS = {'fall_cost': ('walk', 'joystick'), 'drift_margin': ('walk',),
                'roughness': ('walk', 'joystick', 'goto'),
                'min_roughness': ('walk', 'joystick', 'goto'),
+               'height_scan': ('walk', 'joystick', 'goto'),
                'curriculum': ('joystick',), 'push_speed': ('joystick',),
                'push_interval': ('joystick',), 'still_margin': ('joystick',)}
 

@@ -54,10 +54,15 @@ class AntTask(base.Task):
     so that a seed's episodes there are what they always were)."""
     if self.terrain == terrain_lib.FLAT:
       return
+    goal = physics.goal_position() if self.COMMAND == 'goal' else None
+    self._ground(physics).draw(physics, self.random, goal, self.goal_radius or 0.0)
+
+  def _ground(self, physics):
+    """The `terrain.Ground` of the physics' model (made on first use: before the first episode,
+    the flat start and no boxes)."""
     if self.ground is None or self.ground.model is not physics.model.ptr:
       self.ground = terrain_lib.Ground(self.terrain, physics)
-    goal = physics.goal_position() if self.COMMAND == 'goal' else None
-    self.ground.draw(physics, self.random, goal, self.goal_radius or 0.0)
+    return self.ground
 
   def initialize_episode(self, physics):
     """Draws the ground, then starts upright above the origin at a random yaw, with every joint
@@ -87,8 +92,8 @@ class AntTask(base.Task):
     obs = physics.proprioception()
     obs['command'] = self.command(physics)
     if self.terrain.height_scan:
-      obs['height_scan'] = self.ground.scan(physics.torso_position(),
-                                            physics.torso_orientation())
+      obs['height_scan'] = self._ground(physics).scan(physics.torso_position(),
+                                                      physics.torso_orientation())
     return obs
 
   def rollout_observation(self, qpos, qvel, goal=None, command=None):
@@ -108,6 +113,9 @@ class AntTask(base.Task):
     obs, orientation = ant_model.rollout_proprioception(qpos, qvel)
     obs['command'] = self.rollout_command(qpos, orientation, goal, command)
     if self.terrain.height_scan:  # On this episode's ground.
+      if self.ground is None:
+        raise ValueError('The height scan reads the episode\'s ground: reset the environment '
+                         'before scanning batches of its states.')
       obs['height_scan'] = self.ground.scan(qpos[..., :3], orientation)
     return obs
 

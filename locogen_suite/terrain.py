@@ -213,8 +213,8 @@ class Ground:
     # The compiler marks a box built at the world's orientation as sharing it, and MuJoCo then
     # never reads its geom_quat: every box gets a frame of its own.
     model.geom_sameframe[self._box_ids] = 0  # mjSAMEFRAME_NONE
-    self.box_centres = np.zeros((terrain.obstacles, 2))
-    self.box_yaws = np.zeros(terrain.obstacles)
+    self.box_centres = np.zeros((0, 2))  # None drawn yet: they wait under the floor.
+    self.box_yaws = np.zeros(0)
 
   def _write_heights(self, physics, heights):
     # MuJoCo keeps heights in float32: the copy holds what the model holds.

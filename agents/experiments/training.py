@@ -235,7 +235,9 @@ def run_loop(config, run, environment, learner, make_agent, description, save_po
 def initialize_policy(policy, path, log_std=None):
   """Loads the network of the policy file at `path` into `policy` (fine-tuning starts from it);
   returns the file's SHA-256, which the run's description records. The two networks must be
-  the same: observation keys, sizes and layers.
+  the same: observation keys, sizes and layers, except that the run's may read more
+  observations after the file's (a terrain task's `height_scan`): its first layer is then
+  widened, with zero weights on the new inputs, so that it starts acting as the file does.
 
   `log_std`, if given, replaces the loaded policy's exploration log-std. A trained primitive's
   has shrunk (to about 0.06), too little to find new behaviour, such as recovering from another
@@ -245,10 +247,14 @@ def initialize_policy(policy, path, log_std=None):
   loaded = policies.network_of(policies.load_policy(path))
   if loaded is None:
     raise ValueError(f'--init_policy {path} holds no single network to start from.')
-  if loaded.config != policy.config:
+  if loaded.config == policy.config:
+    policy.load_state_dict(loaded.state_dict())
+  elif widens(loaded.config, policy.config):
+    policy.load_state_dict(widened_state(loaded, policy))
+  else:
     raise ValueError(f'--init_policy {path} has the network {loaded.config}, not this '
-                     f"run's {policy.config}; match --network and the task's observations.")
-  policy.load_state_dict(loaded.state_dict())
+                     f"run's {policy.config}; match --network and the task's observations (a "
+                     'run may only add observations after the file\'s, such as height_scan).')
   if log_std is not None:
     if not isinstance(getattr(policy, 'log_std', None), torch.nn.Parameter):
       raise ValueError('--init_log_std is for policies with a learned log-std (ppo, reinforce, '
@@ -256,6 +262,34 @@ def initialize_policy(policy, path, log_std=None):
     with torch.no_grad():
       policy.log_std.fill_(float(log_std))
   return policies.sha256(path)
+
+
+def widens(old, new):
+  """Whether a network of NetworkConfig `new` is one of `old` reading more observations after
+  `old`'s, with every other field the same."""
+  count = len(old.obs_keys)
+  return (tuple(new.obs_keys[:count]) == tuple(old.obs_keys) and new.obs_dim > old.obs_dim and
+          dataclasses.replace(new, obs_keys=old.obs_keys, obs_dim=old.obs_dim) == old)
+
+
+def widened_state(loaded, policy):
+  """`loaded`'s state dict for `policy`, whose inputs are `loaded`'s and more after them (see
+  `widens`): the first layer's weights on the new inputs are zero, so it acts as `loaded`
+  does; their normaliser starts at mean 0, variance 1, and learns their statistics in training."""
+  old, new = loaded.config.obs_dim, policy.config.obs_dim
+  state = policy.state_dict()
+  for name, value in loaded.state_dict().items():
+    target = state[name]
+    if target.shape == value.shape:
+      state[name] = value.clone()
+    elif name.endswith(('normalizer.mean', 'normalizer.var')):
+      state[name] = torch.cat([value, target[old:].new_full((new - old,), 0.0 if name.endswith(
+          'mean') else 1.0)])
+    elif value.dim() == 2 and value.shape[1] == old and target.shape == (value.shape[0], new):
+      state[name] = torch.cat([value, value.new_zeros(value.shape[0], new - old)], 1)
+    else:
+      raise ValueError(f'cannot widen {name} from {tuple(value.shape)} to {tuple(target.shape)}.')
+  return state
 
 
 def on_policy_agent(learner, adder, action_spec, overlap=False, seed=0):

@@ -61,5 +61,8 @@ def builder(config):
   # The walk task with turns: the run's own environments, stepped in one MuJoCo batch.
   task_kwargs = dict(config.task_kwargs)
   task_kwargs.setdefault('change_interval', CHANGE_INTERVAL)
+  # On ground it can see (height_scan=True), the network reads the scan too, after the rest:
+  # a walker warm-started onto it is widened (training.initialize_policy).
+  keys = KEYS + (('height_scan',) if task_kwargs.get('height_scan') else ())
   return Builder(settings, ppo.learner_factory(config, settings), save_policy=save_policy,
-                 keys=KEYS, task_kwargs=task_kwargs)
+                 keys=keys, task_kwargs=task_kwargs)

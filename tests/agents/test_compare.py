@@ -49,3 +49,14 @@ def test_compare_runs_only_the_rows_asked_for_and_refuses_unknown_ones(tmp_path)
   result = _python(_COMPARE, '--methods=command', '--rows=push,uphill', f'--out={out}')
   assert result.returncode != 0 and "unknown rows ['uphill']" in result.stderr
   assert 'Traceback' not in result.stderr
+
+
+def test_compare_runs_the_terrain_rows_as_a_group_with_their_own_table(tmp_path):
+  out = tmp_path / 'out'
+  result = _python(_COMPARE, '--methods=command', '--rows=terrain', '--episodes=1',
+                   '--planner_episodes=0', '--video=false', '--switch_episodes=0', f'--out={out}')
+  assert result.returncode == 0, result.stderr
+  rows = json.loads((out / 'compare.json').read_text())['results']['command']
+  assert list(rows) == ['rough_gentle', 'rough_hard', 'obstacles']
+  table = (out / 'compare.md').read_text()
+  assert '| method (terrain rows) | rough_gentle success | rough_gentle falls |' in table

@@ -539,6 +539,17 @@ def test_run_trains_on_rough_ground_and_refuses_it_off_the_locogen_tasks(tmp_pat
   assert result.returncode == 0, result.stderr
   kwargs = json.loads(torch_load(workdir / 'checkpoint.pt')['run']['task_kwargs'])
   assert (kwargs['roughness'], kwargs['min_roughness']) == (0.3, 0.1)
+  # The takeover walker, warm-started onto ground it sees: its first layer is widened.
+  seeing = tmp_path / 'seeing'
+  result = subprocess.run(
+      [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_rough',
+       '--agent=takeover', '--height_scan', '--init_policy=walk_takeover', '--num_steps=256',
+       '--num_envs=4', '--num_workers=0', f'--workdir={seeing}', '--eval_episodes=0'],
+      capture_output=True, text=True, cwd=ROOT, timeout=300)
+  assert result.returncode == 0, result.stderr
+  from agents import policies  # pylint: disable=g-import-not-at-top
+  network = policies.network_of(policies.load_policy(str(seeing / 'policy.pt')))
+  assert network.config.obs_keys[-1] == 'height_scan'
   for args, message in ((['--roughness=-1'], 'roughness'),
                         (['--roughness=0.2', '--min_roughness=0.3'], 'min_roughness must be at most')):
     refused = subprocess.run([sys.executable, os.path.join(ROOT, 'agents', 'run.py'), *args,

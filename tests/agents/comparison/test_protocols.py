@@ -101,3 +101,22 @@ def test_the_push_row_kicks_by_1_m_s_every_2_s_the_same_for_every_method():
             for v in _kicks(episodes[i][1], 41).values()]
   counts, _ = np.histogram(angles, bins=4, range=(-np.pi, np.pi))
   assert counts.min() >= 2  # 25 kicks: every quadrant (a quadrant empty: p < 0.1 %).
+
+
+def test_the_terrain_rows_run_their_own_tasks_outside_the_default_and_the_goto_falls():
+  assert protocols.TERRAIN_ROWS == ('rough_gentle', 'rough_hard', 'obstacles')
+  assert not set(protocols.TERRAIN_ROWS) & set(protocols.ROWS)
+  assert [protocols.get(row).task for row in protocols.TERRAIN_ROWS] == [
+      'goto_rough', 'goto_rough', 'goto_obstacles']
+  assert not any(protocols.get(row).goto_rows for row in protocols.TERRAIN_ROWS)
+  assert protocols.expand(['terrain', 'train', 'obstacles']) == protocols.TERRAIN_ROWS + ('train',)
+  assert protocols.expand(['all']) == protocols.ROWS + protocols.TERRAIN_ROWS
+  from locogen_suite import locogen_ant  # pylint: disable=g-import-not-at-top
+  for row, level in (('rough_gentle', 'gentle'), ('rough_hard', 'hard')):
+    [(kwargs, _, _)] = set((tuple(k.items()), b, l) for k, b, l in
+                           protocols.episodes_of(row, 3, 0, 0.05))
+    assert dict(kwargs) == {'roughness': locogen_ant.ROUGHNESS[level]}
+  protocol = protocols.Protocol('custom', 'a level of its own', task='goto_rough',
+                                task_kwargs=(('roughness', 0.3),))
+  assert protocols.get(protocol) is protocol
+  assert protocols.episodes_of(protocol, 2, 0, 0.05)[0][0] == {'roughness': 0.3}

@@ -128,6 +128,37 @@ def test_init_policy_starts_from_the_files_network_and_refuses_another():
     training.initialize_policy(other, path)
 
 
+def test_init_policy_widens_the_first_layer_for_observations_added_after_the_files():
+  # walk_takeover, warm-started onto a rough task that it sees through a height scan.
+  path = helpers.PRETRAINED + '/walk_takeover.pt'
+  source = policies.network_of(policies.load_policy(path))
+  wide_config = dataclasses.replace(source.config, obs_keys=source.config.obs_keys + (
+      'height_scan',), obs_dim=source.config.obs_dim + 49)
+  wide = networks.GaussianPolicy(wide_config)
+  training.initialize_policy(wide, path)
+  old = source.config.obs_dim
+  first = wide.mean.hidden[0].weight
+  assert torch.equal(first[:, :old], source.mean.hidden[0].weight)
+  assert torch.equal(first[:, old:], torch.zeros(first.shape[0], 49))
+  assert torch.equal(wide.normalizer.mean[old:], torch.zeros(49, dtype=torch.float64))
+  assert torch.equal(wide.normalizer.var[old:], torch.ones(49, dtype=torch.float64))
+  for key, value in source.state_dict().items():
+    if key not in ('mean.hidden.0.weight', 'normalizer.mean', 'normalizer.var'):
+      assert torch.equal(wide.state_dict()[key], value), key
+  # The widened network acts as the file's, whatever the scan says.
+  obs = torch.randn(5, old, dtype=torch.float32)
+  scan = 3 * torch.randn(5, 49, dtype=torch.float32)
+  with torch.no_grad():
+    torch.testing.assert_close(wide(torch.cat([obs, scan], 1)), source(obs), rtol=0, atol=1e-6)
+  assert training.widens(source.config, wide_config)
+  for other in (dataclasses.replace(wide_config, hidden=(32, 32)),
+                dataclasses.replace(wide_config, obs_keys=('height_scan',) +
+                                    source.config.obs_keys)):
+    assert not training.widens(source.config, other)
+    with pytest.raises(ValueError, match='only add observations after'):
+      training.initialize_policy(networks.GaussianPolicy(other), path)
+
+
 def test_init_log_std_resets_only_the_exploration():
   import torch  # pylint: disable=g-import-not-at-top
   from agents import networks  # pylint: disable=g-import-not-at-top
