@@ -44,7 +44,8 @@ _REFERENCE_TASKS = ('quadruped:walk', 'cartpole:swingup', 'point_mass:easy', 'gy
 _GYMNASIUM = 'gymnasium'
 _TARGET_RATIO = 1.2  # From the issue: a locogen env.step may cost at most 1.2x its physics.
 # Time, qpos, qvel, act, warm start, ctrl, mocap poses, applied forces: all of mjData that mj_step
-# reads. A task that edits the model per episode would not replay exactly; replay err shows it.
+# reads. A task that edits the model per episode (the terrain tasks' ground) has that part of the
+# model restored before each episode's replay; another edit would show in replay err.
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 _STEPS = flags.DEFINE_integer('steps', 1000, 'Control steps in each timed block.')
@@ -86,6 +87,21 @@ class _Segment:
   end: int
   end_state: np.ndarray
   episode_ended: bool
+  ground: tuple = ()  # The model's ground in this episode (a terrain task draws it per episode).
+
+
+# The model arrays a terrain task draws per episode (locogen_suite/terrain.py): a replay restores
+# them, so that it steps on the episode's own ground.
+_GROUND = ('hfield_data', 'geom_pos', 'geom_quat')
+
+
+def _get_ground(model):
+  return tuple(getattr(model, name).copy() for name in _GROUND)
+
+
+def _set_ground(model, ground):
+  for name, value in zip(_GROUND, ground):
+    getattr(model, name)[:] = value
 
 
 def _mismatch(model, data, segment):
@@ -120,7 +136,7 @@ class _Runner:
       i, self._needs_reset = self._step_until_done(actions, begin)
       elapsed += clock() - tic
       segments.append(_Segment(start_state, begin, i, _get_state(self.model, self.data),
-                               self._needs_reset))
+                               self._needs_reset, _get_ground(self.model)))
     return elapsed, segments
 
   def run_raw(self, actions, segments, clock):
@@ -129,6 +145,7 @@ class _Runner:
     ctrl, step = data.ctrl, mujoco.mj_step
     elapsed, mismatch = 0.0, 0.0
     for segment in segments:
+      _set_ground(model, segment.ground)
       mujoco.mj_setState(model, data, segment.start_state, _STATE)
       tic = clock()
       for action in actions[segment.begin:segment.end]:
@@ -170,6 +187,7 @@ class _DmControlRunner(_Runner):
     set_control, step = physics.set_control, physics.step
     elapsed, mismatch = 0.0, 0.0
     for segment in segments:
+      _set_ground(model, segment.ground)
       mujoco.mj_setState(model, data, segment.start_state, _STATE)
       # dm_control's step starts with mj_step2, so it needs mjData computed for the state, as the
       # env's is after a reset or a step.
