@@ -25,6 +25,7 @@ from agents.comparison import controllers
 from agents.comparison import measure
 from agents.comparison import protocols
 from agents.utils import files
+from agents.utils import repository
 
 flags.DEFINE_list('roughness', ['0', '0.05', '0.1', '0.15', '0.2', '0.3', '0.4'],
                   'Roughness levels to measure (m).')
@@ -71,10 +72,13 @@ def main(argv):
             f'{metrics["fall_rate"]:.0%}', flush=True)
   success = {r: rows[r]['success_rate'] for r in roughness}
   gentle, hard = levels(success)
-  print(f'gentle: {gentle} m, hard: {hard} m ({controller.source}, {FLAGS.episodes} episodes '
-        f'a level, seed {FLAGS.seed})')
+  policy = repository.recorded_path(controller.path)
+  wrapper = (f'GoalVelocity (slow within {controller.slow_distance:g} m, stop within '
+             f'{controller.stop_radius:g} m)')
+  print(f'gentle: {gentle} m, hard: {hard} m ({policy} through {wrapper}, {FLAGS.episodes} '
+        f'episodes a level, seed {FLAGS.seed})')
   files.write_text(FLAGS.out, json.dumps(
-      {'controller': controller.source, 'episodes': FLAGS.episodes, 'seed': FLAGS.seed,
+      {'policy': policy, 'wrapper': wrapper, 'episodes': FLAGS.episodes, 'seed': FLAGS.seed,
        'gentle': gentle, 'hard': hard,
        'levels': {f'{r:g}': {'success_rate': rows[r]['success_rate'],
                              'fall_rate': rows[r]['fall_rate'],
