@@ -530,25 +530,22 @@ def test_run_trains_with_a_drift_margin_and_refuses_one_off_the_walk_tasks(tmp_p
     assert 'Traceback' not in refused.stderr
 
 def test_run_trains_on_rough_ground_and_refuses_it_off_the_locogen_tasks(tmp_path):
-  workdir = tmp_path / 'run'
-  result = subprocess.run(
-      [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_rough',
-       '--roughness=0.3', '--min_roughness=0.1', '--num_steps=256', '--num_envs=4',
-       '--num_workers=0', '--network=16,16', f'--workdir={workdir}', '--eval_episodes=0'],
-      capture_output=True, text=True, cwd=ROOT, timeout=300)
+  def train(workdir, *args):
+    return subprocess.run(
+        [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_rough', *args,
+         '--num_steps=256', '--num_envs=4', '--num_workers=0', f'--workdir={workdir}',
+         '--eval_episodes=0'], capture_output=True, text=True, cwd=ROOT, timeout=300)
+
+  result = train(tmp_path / 'run', '--roughness=0.3', '--min_roughness=0.1', '--network=16,16')
   assert result.returncode == 0, result.stderr
-  kwargs = json.loads(torch_load(workdir / 'checkpoint.pt')['run']['task_kwargs'])
+  kwargs = json.loads(torch_load(tmp_path / 'run' / 'checkpoint.pt')['run']['task_kwargs'])
   assert (kwargs['roughness'], kwargs['min_roughness']) == (0.3, 0.1)
   # The takeover walker, warm-started onto ground it sees: its first layer is widened.
-  seeing = tmp_path / 'seeing'
-  result = subprocess.run(
-      [sys.executable, os.path.join(ROOT, 'agents', 'run.py'), '--task=walk_rough',
-       '--agent=takeover', '--height_scan', '--init_policy=walk_takeover', '--num_steps=256',
-       '--num_envs=4', '--num_workers=0', f'--workdir={seeing}', '--eval_episodes=0'],
-      capture_output=True, text=True, cwd=ROOT, timeout=300)
+  result = train(tmp_path / 'seeing', '--agent=takeover', '--height_scan',
+                 '--init_policy=walk_takeover')
   assert result.returncode == 0, result.stderr
   from agents import policies  # pylint: disable=g-import-not-at-top
-  network = policies.network_of(policies.load_policy(str(seeing / 'policy.pt')))
+  network = policies.network_of(policies.load_policy(str(tmp_path / 'seeing' / 'policy.pt')))
   assert network.config.obs_keys[-1] == 'height_scan'
   for args, message in ((['--roughness=-1'], 'roughness'),
                         (['--roughness=0.2', '--min_roughness=0.3'], 'min_roughness must be at most')):

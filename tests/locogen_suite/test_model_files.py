@@ -212,7 +212,8 @@ def _replay(task_name, steps, states, change=None):
   Args:
     task_name: A locogen_ant task.
     steps: Control steps to take (episodes that end start again).
-    states: The recorded [qpos, qvel, sensordata] of every _RESYNC-th step.
+    states: The recorded [qpos, qvel, sensordata] of every _RESYNC-th step; None: a free run
+      (what `record_rollouts` records).
     change: Optional `change(env)`, called once the environment is loaded (a check's injected
       change of model, reward or observation).
 
@@ -237,7 +238,7 @@ def _replay(task_name, steps, states, change=None):
         observations[key].append(np.array(value, np.float64).ravel())
     if time_step.last():
       env.reset()
-    elif recorded:
+    elif recorded and states is not None:
       state = states[step // _RESYNC]
       physics.data.qpos[:], physics.data.qvel[:] = state[:nq], state[nq:nq + nv]
       physics.forward()
@@ -287,23 +288,10 @@ def record_rollouts(task_names, rollouts=_DATA / 'reference_rollouts.npz',
   for task_name in task_names:
     if f'{task_name}_rewards' in reference:
       raise ValueError(f'{task_name} is recorded already; its recording stays as it is.')
-    env = locogen_suite.load('locogen_ant', task_name, task_kwargs={'random': 3})
-    physics, rng = env.physics, np.random.RandomState(5)
-    env.reset()
-    rewards, states, seen = [], [], collections.defaultdict(list)
-    for step in range(_RECORDED_STEPS):  # A free run, as _replay steps it.
-      time_step = env.step(rng.uniform(-1, 1, 8))
-      rewards.append(np.nan if time_step.reward is None else time_step.reward)
-      if step % _RESYNC == _RESYNC - 1:
-        data = physics.data
-        states.append(np.concatenate([data.qpos, data.qvel, data.sensordata]))
-        for key, value in time_step.observation.items():
-          seen[key].append(np.array(value, np.float64).ravel())
-      if time_step.last():
-        env.reset()
+    rewards, states, seen = _replay(task_name, _RECORDED_STEPS, None)  # A free run.
     reference[f'{task_name}_rewards'] = np.array(rewards)
-    reference[f'{task_name}_states'] = np.array(states)
-    recorded.update({f'{task_name}/{key}': np.array(value) for key, value in seen.items()})
+    reference[f'{task_name}_states'] = states
+    recorded.update({f'{task_name}/{key}': value for key, value in seen.items()})
   for path, arrays in ((rollouts, reference), (observations, recorded)):
     with files.atomic_path(str(path)) as temporary:
       np.savez(temporary, **arrays)
