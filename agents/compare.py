@@ -157,10 +157,10 @@ def main(argv):
     reference = next(iter(primitive_paths.values()))
     extra['1 primitive, torch (load_policy)'] = measure.runtime_cost(reference, domain=FLAGS.domain)
     extra.update(measure.stacking_costs(primitive_paths, domain=FLAGS.domain))
-  markdown = measure.table(results, costs, names)
-  terrain = measure.terrain_table(results, names)
-  if terrain:
-    markdown += '\n\n' + terrain
+  # The flat rows' table where any ran (it holds the costs), the terrain rows' where any ran.
+  tables = [measure.table(results, costs, names)] if set(rows) & set(protocols.ROWS) else []
+  tables.append(measure.terrain_table(results, costs, names))
+  markdown = '\n\n'.join(table for table in tables if table)
   best = measure.best_goto_controller(results, exclude=(PLANNER,))
   if best is not None:
     markdown += (f'\n\nBest learned goto controller (the fewest falls over the goto rows among '

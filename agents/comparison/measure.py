@@ -249,21 +249,23 @@ def table(results, costs, names=None):
   return '\n'.join(lines)
 
 
-def terrain_table(results, names=None):
-  """The markdown table of the terrain rows (success and falls on each), or '' if none ran."""
-  names = names or {}
+def terrain_table(results, costs=None, names=None):
+  """The markdown table of the terrain rows (success and falls on each, and the cost), or '' if
+  none ran."""
+  names, costs = names or {}, costs or {}
   ran = [row for row in protocols.TERRAIN_ROWS
          if any(row in rows for rows in results.values())]
   if not ran:
     return ''
   lines = ['| method (terrain rows) | ' + ' | '.join(f'{row} success | {row} falls'
-                                                    for row in ran) + ' |',
-           '|' + '---|' * (1 + 2 * len(ran))]
+                                                    for row in ran) + ' | cost (us/step) |',
+           '|' + '---|' * (2 + 2 * len(ran))]
   for method, rows in results.items():
     cells = []
     for row in ran:
       cells += [fmt(rows.get(row, {}).get('success_rate'), '.0%'),
                 fmt(rows.get(row, {}).get('fall_rate'), '.1%')]
+    cells.append(fmt(costs.get(method), '.0f'))
     lines.append('| ' + ' | '.join([names.get(method, method)] + cells) + ' |')
   return '\n'.join(lines)
 

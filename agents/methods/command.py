@@ -40,7 +40,8 @@ CURRICULUM = 'warm_start'
 KEYS = takeover.KEYS  # The walker's observations: the torso's tilt, not its world yaw.
 OVERLAPS = True
 FINE_TUNES = True
-CONTROLLERS = {'command': 'goto_command.pt'}
+# command_rough: walk_command fine-tuned on rough ground (locogen_suite/terrain.py), 5M steps.
+CONTROLLERS = {'command': 'goto_command.pt', 'command_rough': 'goto_command_rough.pt'}
 GOTO_FILE = 'goto.pt'
 
 

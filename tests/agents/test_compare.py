@@ -60,3 +60,4 @@ def test_compare_runs_the_terrain_rows_as_a_group_with_their_own_table(tmp_path)
   assert list(rows) == ['rough_gentle', 'rough_hard', 'obstacles']
   table = (out / 'compare.md').read_text()
   assert '| method (terrain rows) | rough_gentle success | rough_gentle falls |' in table
+  assert '| method | train success' not in table  # No flat row ran: no table of them.
