@@ -147,6 +147,8 @@ def main(argv):
       if len(results[method]) == len(rows):  # Saved at once: a killed run keeps it.
         store.save(method, paths[method], digests[method], episodes[method], results[method],
                    records[method])
+  # In the rows' order, whatever order the pool finished them in.
+  results = {m: {row: results[m][row] for row in rows if row in results[m]} for m in methods}
   costs = {m: measure.runtime_cost(chosen[m], domain=FLAGS.domain) for m in methods}
   extra = {}
   try:

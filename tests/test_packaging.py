@@ -22,7 +22,8 @@ pytestmark = pytest.mark.slow
 
 _REPO = Path(__file__).resolve().parents[1]
 _MODEL = 'locogen_suite/models/locogen_ant.xml'
-_TASKS = {'walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto', 'joystick'}
+_TASKS = {'walk', 'walk_pos_x', 'walk_neg_x', 'walk_pos_y', 'walk_neg_y', 'goto', 'joystick',
+          'walk_rough', 'goto_rough', 'goto_obstacles'}
 _TIMEOUT = 180
 
 # Run by the fresh venv's interpreter: loads and steps every task, reports where things came from.

@@ -30,7 +30,7 @@ def test_a_run_writes_the_walker_and_four_primitive_files_of_one_network(tmp_pat
   assert '"change_interval": 3.0' in task_kwargs
 
 
-def test_takeover_runs_on_walk_only(tmp_path):
+def test_takeover_runs_on_walk_and_walk_rough_only(tmp_path):
   config = experiments.TrainConfig(task='walk_pos_x', agent='takeover', workdir=str(tmp_path))
-  with pytest.raises(ValueError, match="runs on the tasks \\['walk'\\]"):
+  with pytest.raises(ValueError, match="runs on the tasks \\['walk', 'walk_rough'\\]"):
     experiments.train(config, progress=False)
