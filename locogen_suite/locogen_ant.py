@@ -116,8 +116,9 @@ def walk(heading=None, target_speed=_WALK_SPEED, time_limit=_WALK_TIME_LIMIT, ra
   them with `start_probability`. `fall_cost` is the reward's penalty for the step that falls.
   With a finite `change_interval` (drawn headings only) the heading turns mid-episode.
   `drift_margin` is the sideways speed at which the straight term has fallen to 0.1; a
-  smaller one pulls harder towards walking straight. `roughness` (m) and `height_scan` give
-  the ground (see `terrain`). The four fixed-heading tasks take the same arguments.
+  smaller one pulls harder towards walking straight. `roughness` (m), `height_scan` and
+  `min_roughness` (each episode's roughness uniform from it to `roughness`) give the ground (see
+  `terrain`). The four fixed-heading tasks take the same arguments.
   """
   ground = terrain_lib.Terrain(roughness=roughness, height_scan=height_scan,
                                min_roughness=min_roughness)

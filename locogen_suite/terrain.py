@@ -81,11 +81,6 @@ class Terrain:
     object.__setattr__(self, 'obstacles', int(obstacles))
     object.__setattr__(self, 'height_scan', bool(self.height_scan))
 
-  @property
-  def flat(self):
-    """Whether the ground is the plane alone (a height scan of it is still a terrain's)."""
-    return not self.roughness and not self.obstacles
-
 
 FLAT = Terrain()
 
@@ -132,6 +127,7 @@ def _smoothstep_weights(points, coarse):
   return weights
 
 
+@functools.lru_cache(maxsize=None)
 def _flat_start_mask(points):
   """[points, points]: 0 within _FLAT_RADIUS of the origin, 1 beyond _BLEND_RADIUS."""
   axis = np.linspace(-HALF_WIDTH, HALF_WIDTH, points)
