@@ -19,6 +19,8 @@ import math
 import mujoco
 import numpy as np
 
+from locogen_suite import locogen_ant
+
 HEADINGS = tuple(np.radians(np.arange(0, 360, 15)))
 COMPASS = tuple(np.radians(np.arange(0, 360, 45)))
 TURNS = tuple(np.radians([90, -90, 135, -135, 180, -180]))  # Either way: the gait is not even.
@@ -77,9 +79,9 @@ PROTOCOLS = (
 TERRAIN_PROTOCOLS = (
     Protocol('rough_gentle', 'goto as trained, on rough ground at the gentle level '
              '(locogen_ant.ROUGHNESS).', task='goto_rough',
-             task_kwargs=(('roughness', 'gentle'),)),
+             task_kwargs=(('roughness', locogen_ant.ROUGHNESS['gentle']),)),
     Protocol('rough_hard', 'goto as trained, on rough ground at the hard level.',
-             task='goto_rough', task_kwargs=(('roughness', 'hard'),)),
+             task='goto_rough', task_kwargs=(('roughness', locogen_ant.ROUGHNESS['hard']),)),
     Protocol('obstacles', 'goals 4-8 m away, 15 s, with three boxes 0.8 m tall drawn around the '
              'way, the first across the straight line (goto_obstacles).', task='goto_obstacles'),
 )
@@ -108,15 +110,6 @@ def expand(names):
       if row not in rows:
         rows.append(row)
   return tuple(rows)
-
-
-def task_kwargs(protocol):
-  """The protocol's task arguments, a named roughness level ('gentle', 'hard') resolved."""
-  from locogen_suite import locogen_ant  # pylint: disable=g-import-not-at-top
-  kwargs = dict(protocol.task_kwargs)
-  if isinstance(kwargs.get('roughness'), str):
-    kwargs['roughness'] = locogen_ant.ROUGHNESS[kwargs['roughness']]
-  return kwargs
 
 
 def _unit(angle):
@@ -180,7 +173,7 @@ def episodes_of(name, episodes, seed, control_timestep):
   label.
   """
   protocol = get(name)
-  kwargs = task_kwargs(protocol)
+  kwargs = dict(protocol.task_kwargs)
   if protocol.change_at is not None:
     change_step = int(round(protocol.change_at / control_timestep))
     turns = protocol.turns or (0.0,)
